@@ -1,0 +1,50 @@
+# gesturelink: every target sets itself up (a .venv made on first use, then reused).
+#   make demo        the whole pipeline on the embedded defaults
+#   make test        the test suite (what CI runs)
+#   make benchmark   latency figures, printed and written to runs/benchmark.json
+#   make train       reproduce the shipped model from the SHREC'21 training set
+#   make data        unpack ../shared/data/shrec21-training.tar.xz into data/ (git-ignored)
+
+PYTHON ?= python3.11
+VENV := .venv
+BIN := $(VENV)/bin
+SHARED_DATA ?= ../shared/data
+ARCHIVE := $(SHARED_DATA)/shrec21-training.tar.xz
+
+.PHONY: demo test benchmark train data clean
+
+# The edge install (no torch), and the training install on top of it.
+$(VENV)/.edge: pyproject.toml
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e '.[dev]'
+	@touch $@
+
+$(VENV)/.train: $(VENV)/.edge
+	$(BIN)/python -m pip install -q -e '.[train,dev]'
+	@touch $@
+
+data:
+	@if [ -d data/training_set/sequences ]; then \
+	  echo "data: data/training_set already unpacked"; \
+	elif [ -f $(ARCHIVE) ]; then \
+	  (cd $(SHARED_DATA) && sha256sum -c --quiet SHA256SUMS) && mkdir -p data && \
+	  tar -xJf $(ARCHIVE) -C data && echo "data: unpacked $(ARCHIVE) into data/"; \
+	else \
+	  echo "data: no archive at $(ARCHIVE) (set SHARED_DATA=...); the tests that need it will say they skipped"; \
+	fi
+
+demo: $(VENV)/.edge data
+	$(BIN)/gesturelink demo
+
+test: $(VENV)/.train data
+	$(BIN)/python -m pytest -q tests
+
+benchmark: $(VENV)/.edge
+	$(BIN)/gesturelink benchmark --out runs/benchmark.json
+
+train: $(VENV)/.train data
+	$(BIN)/gesturelink train --out models
+
+clean:
+	rm -rf $(VENV) runs build *.egg-info

@@ -1,0 +1,192 @@
+"""The wire schema: versioned pydantic messages, serialised as JSON so any Zenoh client in any language reads them,
+and the one key-expression scheme. The one place both live.
+
+Keys:
+    gesturelink/<cell>/<station>/gesture          GestureEvent, one per recognised gesture
+    gesturelink/<cell>/<station>/scores           WindowScores, optional, one per window
+    gesturelink/<cell>/<station>/alive            liveliness token of the station's edge runtime
+    gesturelink/<cell>/<station>/status           queryable, answers StatusReply
+    gesturelink/<cell>/cobot/<id>/command         CobotCommand
+    gesturelink/<cell>/cobot/<id>/state          CobotState
+    gesturelink/<cell>/cobot/<id>/event           CobotEvent
+    gesturelink/<cell>/cobot/<id>/status          queryable, answers StatusReply
+"""
+
+from __future__ import annotations
+
+import re
+from typing import Annotated, Literal, TypeVar
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from edge import vocabulary
+from edge.errors import GesturelinkError
+
+SCHEMA_VERSION = 1
+ROOT = "gesturelink"
+# One key chunk: no '/', no wildcards or Zenoh's reserved characters, so an id can never widen a subscription.
+_ID = re.compile(r"^[A-Za-z0-9_\-.]{1,64}$")
+
+Id = Annotated[str, Field(pattern=_ID.pattern, description="cell, station or cobot id: one key chunk")]
+Probability = Annotated[float, Field(ge=0.0, le=1.0)]
+Frame = Annotated[int, Field(ge=0, description="frame index at the model's frame rate")]
+Micros = Annotated[int, Field(ge=0, description="microseconds")]
+
+
+class WireError(GesturelinkError):
+    """A message that does not parse or validate: one line naming the key and the field."""
+
+
+class Message(BaseModel):
+    model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
+
+    schema_version: Literal[1] = Field(SCHEMA_VERSION, description="bumped on any incompatible change")
+
+    def to_bytes(self) -> bytes:
+        return self.model_dump_json().encode()
+
+
+class GestureEvent(Message):
+    """A recognised gesture, published once when the decoder reports it."""
+
+    kind: Literal["gesture"] = "gesture"
+    seq: int = Field(ge=0, description="per-station sequence number; a controller executes each at most once")
+    cell: Id
+    station: Id
+    label: str = Field(description="one of the 17 gesture classes")
+    category: str = Field(description="static | coarse | fine")
+    score: Probability = Field(description="the model's probability for the label when it was reported")
+    threshold: Probability = Field(description="the per-class threshold that score had to reach")
+    onset_frame: Frame
+    onset_time_us: Micros = Field(description="sensor timestamp of the onset frame")
+    detection_frame: Frame = Field(description="last frame the recognizer had seen when it reported")
+    detection_time_us: Micros = Field(description="sensor timestamp of the detection frame")
+    published_time_us: Micros = Field(description="wall clock (Unix epoch) at publication, for staleness checks")
+    model_id: str = Field(max_length=128)
+    model_sha256: str = Field(pattern=r"^[0-9a-f]{64}$")
+
+    @field_validator("label")
+    @classmethod
+    def _known_label(cls, v: str) -> str:
+        if not vocabulary.is_gesture(v):
+            raise ValueError(f"unknown gesture {v!r}")
+        return v
+
+    @field_validator("category")
+    @classmethod
+    def _known_category(cls, v: str) -> str:
+        if v not in {c.value for c in vocabulary.Category} - {"none"}:
+            raise ValueError(f"unknown category {v!r}")
+        return v
+
+
+class WindowScores(Message):
+    kind: Literal["scores"] = "scores"
+    cell: Id
+    station: Id
+    window: int = Field(ge=0, description="window counter since start")
+    end_frame: Frame
+    end_time_us: Micros
+    probabilities: list[Probability] = Field(min_length=18, max_length=18, description="in vocabulary.CLASSES order")
+
+
+ACTIONS = ("fetch", "return", "hold", "resume", "home", "cancel")
+
+
+class CobotCommand(Message):
+    kind: Literal["command"] = "command"
+    seq: int = Field(ge=0, description="per-source sequence number")
+    cell: Id
+    cobot: Id
+    action: Literal["fetch", "return", "hold", "resume", "home", "cancel"]
+    tool: int | None = Field(None, ge=1, le=4, description="tool slot 1-4, for fetch")
+    station: Id | None = Field(None, description="station the tool goes to (fetch) or that asked")
+    origin: Literal["gesture", "keyboard"]
+    cause_seq: int | None = Field(None, ge=0, description="sequence number of the event that caused it")
+    issued_time_us: Micros
+
+
+class CobotState(Message):
+    kind: Literal["state"] = "state"
+    cell: Id
+    cobot: Id
+    mode: Literal["idle", "moving", "holding", "fault"]
+    task: str | None = Field(None, max_length=128, description="the running task, e.g. 'fetch 2 -> s1'")
+    tool_in_hand: int | None = Field(None, ge=1, le=4)
+    tool_at: dict[str, str] = Field(default_factory=dict, description="tool number -> 'slot' | station id | 'gripper'")
+    joints_rad: list[float] = Field(default_factory=list, max_length=16)
+    time_us: Micros
+
+
+class CobotEvent(Message):
+    kind: Literal["event"] = "event"
+    cell: Id
+    cobot: Id
+    event: Literal["accepted", "rejected", "started", "delivered", "returned", "held", "resumed", "done", "failed"]
+    reason: str | None = Field(None, max_length=256, description="why, for rejected / held / failed")
+    command_seq: int | None = Field(None, ge=0)
+    cause_seq: int | None = Field(None, ge=0)
+    station: Id | None = None
+    time_us: Micros
+
+
+class StatusReply(Message):
+    kind: Literal["status"] = "status"
+    component: Literal["edge", "controller", "cell"]
+    cell: Id
+    id: Id = Field(description="station id (edge) or cobot id (controller, cell)")
+    uptime_s: float = Field(ge=0)
+    model_id: str | None = None
+    model_sha256: str | None = None
+    counters: dict[str, int] = Field(default_factory=dict, description="frames, windows, events, drops, ...")
+    latency_ms: dict[str, dict[str, float]] = Field(default_factory=dict, description="stage -> p50/p95/p99")
+
+
+M = TypeVar("M", bound=Message)
+
+
+def decode(cls: type[M], payload: bytes | str, key: str = "?") -> M:
+    """Parse and validate a message; a bad one raises WireError naming the key and the first bad field."""
+    try:
+        return cls.model_validate_json(payload)
+    except ValidationError as e:
+        err = e.errors()[0]
+        where = ".".join(str(p) for p in err["loc"]) or "message"
+        raise WireError(f"{key}: {cls.__name__}: {where}: {err['msg']}") from None
+
+
+# ---- key expressions -----------------------------------------------------------------------------------------------
+
+
+def check_id(value: str, what: str = "id") -> str:
+    if not _ID.match(value):
+        raise GesturelinkError(f"{what} {value!r}: use 1-64 of A-Z a-z 0-9 _ - . (one Zenoh key chunk)")
+    return value
+
+
+def check_station(value: str) -> str:
+    if value == "cobot":  # the cobot subtree shares the station level of the key space
+        raise GesturelinkError("station 'cobot': reserved for gesturelink/<cell>/cobot/...")
+    return check_id(value, "station")
+
+
+def station_key(cell: str, station: str, topic: Literal["gesture", "scores", "alive", "status"]) -> str:
+    return f"{ROOT}/{check_id(cell, 'cell')}/{check_station(station)}/{topic}"
+
+
+def stations_key(cell: str, topic: Literal["gesture", "scores", "alive", "status"], station: str = "*") -> str:
+    """Subscription key over one or all (`*`) stations of a cell."""
+    chunk = station if station == "*" else check_station(station)
+    return f"{ROOT}/{check_id(cell, 'cell')}/{chunk}/{topic}"
+
+
+def cobot_key(cell: str, cobot: str, topic: Literal["command", "state", "event", "status"]) -> str:
+    return f"{ROOT}/{check_id(cell, 'cell')}/cobot/{check_id(cobot, 'cobot')}/{topic}"
+
+
+def parse_station_key(key: str) -> tuple[str, str, str]:
+    """(cell, station, topic) of a station key; WireError for anything else."""
+    parts = key.split("/")
+    if len(parts) != 4 or parts[0] != ROOT or parts[2] == "cobot" or not all(_ID.match(p) for p in parts[1:]):
+        raise WireError(f"{key}: not a gesturelink station key")
+    return parts[1], parts[2], parts[3]

@@ -1,0 +1,1 @@
+"""gesturelink export: everything that makes a model (data, training, ONNX export, quantization). Uses torch."""
