@@ -1,0 +1,115 @@
+"""The Zenoh transport: one config model for every component's connection flags, one way to open a session, and a
+bounded inbox so that no subscriber callback ever does heavy work.
+
+    cfg = ZenohConfig(mode="peer", listen=["tcp/127.0.0.1:7447"])
+    with open_session(cfg) as session: ...
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import queue
+import threading
+from pathlib import Path
+from typing import Any, Literal
+
+import zenoh
+from pydantic import Field
+
+from edge.config import Config
+from edge.errors import GesturelinkError
+
+log = logging.getLogger(__name__)
+
+
+class ZenohConfig(Config):
+    mode: Literal["peer", "client", "router"] = Field(
+        "peer", description="peer: talk to peers directly; client: only through a router; router: be the router"
+    )
+    connect: list[str] = Field(default_factory=list, description="endpoints to connect to, e.g. tcp/127.0.0.1:7447")
+    listen: list[str] = Field(default_factory=list, description="endpoints to listen on, e.g. tcp/127.0.0.1:7447")
+    config_file: Path | None = Field(None, description="a Zenoh JSON5 config file; the fields above override it")
+    multicast_scouting: bool = Field(
+        False, description="off by default: on a plant network, peers are named explicitly, never discovered"
+    )
+
+
+def zenoh_config(cfg: ZenohConfig) -> zenoh.Config:
+    """A zenoh.Config from our model (JSON5 values, so every insert is `json.dumps`-ed)."""
+    if cfg.config_file is not None:
+        try:
+            conf = zenoh.Config.from_file(str(cfg.config_file))
+        except Exception as e:  # zenoh raises its own ZError for a missing or bad file
+            raise GesturelinkError(f"{cfg.config_file}: not a usable Zenoh config: {e}") from None
+    else:
+        conf = zenoh.Config()
+    try:
+        conf.insert_json5("mode", json.dumps(cfg.mode))
+        conf.insert_json5("scouting/multicast/enabled", json.dumps(cfg.multicast_scouting))
+        if cfg.connect:
+            conf.insert_json5("connect/endpoints", json.dumps(cfg.connect))
+        if cfg.listen:
+            conf.insert_json5("listen/endpoints", json.dumps(cfg.listen))
+    except Exception as e:
+        raise GesturelinkError(f"zenoh config: {e}") from None
+    return conf
+
+
+def open_session(cfg: ZenohConfig) -> zenoh.Session:
+    """Open a session (use it as a context manager so it always closes)."""
+    log.info("Opening Zenoh session: mode=%s listen=%s connect=%s", cfg.mode, cfg.listen, cfg.connect)
+    try:
+        return zenoh.open(zenoh_config(cfg))
+    except GesturelinkError:
+        raise
+    except Exception as e:  # e.g. an endpoint already in use, or malformed
+        raise GesturelinkError(f"cannot open Zenoh session ({cfg.mode}, listen={cfg.listen}): {e}") from None
+
+
+class BoundedInbox:
+    """A subscriber callback that only copies the sample into a bounded queue; a full queue drops and counts.
+
+    Zenoh calls callbacks on its own threads: decoding, inference or robot motion there would stall the transport.
+    """
+
+    def __init__(self, maxsize: int = 256):
+        self.queue: queue.Queue[tuple[str, bytes, Any]] = queue.Queue(maxsize=maxsize)
+        self.drops = 0
+        self._lock = threading.Lock()
+
+    def __call__(self, sample: zenoh.Sample) -> None:
+        item = (str(sample.key_expr), sample.payload.to_bytes(), sample.kind)
+        try:
+            self.queue.put_nowait(item)
+        except queue.Full:
+            with self._lock:
+                self.drops += 1
+
+    def get(self, timeout: float | None = None) -> tuple[str, bytes, Any] | None:
+        """(key, payload, kind) of the next sample, or None after `timeout` seconds."""
+        try:
+            return self.queue.get(timeout=timeout)
+        except queue.Empty:
+            return None
+
+    def drain(self) -> list[tuple[str, bytes, Any]]:
+        out = []
+        while True:
+            try:
+                out.append(self.queue.get_nowait())
+            except queue.Empty:
+                return out
+
+
+def query_json(session: zenoh.Session, key: str, timeout_s: float = 2.0) -> list[dict]:
+    """Ask a queryable and return every reply payload as parsed JSON (errors and non-JSON replies skipped)."""
+    out = []
+    for reply in session.get(key, timeout=timeout_s):
+        if reply.ok is None:
+            continue
+        try:
+            out.append(json.loads(reply.ok.payload.to_bytes()))
+        except ValueError:
+            log.warning("non-JSON reply on %s", key)
+    return out

@@ -1,0 +1,72 @@
+import json
+import time
+
+import pytest
+import zenoh
+
+from edge import bus, wire
+from edge.errors import GesturelinkError
+from tests.edge.netutil import endpoint
+
+
+def _pair():
+    ep = endpoint()
+    a = bus.open_session(bus.ZenohConfig(listen=[ep]))
+    b = bus.open_session(bus.ZenohConfig(connect=[ep]))
+    return a, b
+
+
+def _wait(pred, timeout=5.0):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if pred():
+            return True
+        time.sleep(0.02)
+    return False
+
+
+def test_two_peers_on_loopback_exchange_through_a_bounded_inbox():
+    a, b = _pair()
+    with a, b:
+        inbox = bus.BoundedInbox(maxsize=4)
+        sub = b.declare_subscriber("gesturelink/c1/*/gesture", inbox)
+        pub = a.declare_publisher("gesturelink/c1/s1/gesture")
+        time.sleep(0.3)  # let the declarations propagate
+        for i in range(10):
+            pub.put(json.dumps({"i": i}))
+        assert _wait(lambda: inbox.queue.full())
+        time.sleep(0.2)
+        got = inbox.drain()
+        assert len(got) == 4 and inbox.drops == 6  # full queue: drops counted, the transport never blocks
+        assert got[0][0] == "gesturelink/c1/s1/gesture" and json.loads(got[0][1]) == {"i": 0}
+        sub.undeclare()
+        pub.undeclare()
+
+
+def test_queryable_answers_json():
+    a, b = _pair()
+    with a, b:
+        key = wire.station_key("c1", "s1", "status")
+
+        def answer(query):
+            reply = wire.StatusReply(component="edge", cell="c1", id="s1", uptime_s=1.0)
+            query.reply(key, reply.to_bytes())
+
+        q = a.declare_queryable(key, answer)
+        time.sleep(0.3)
+        replies = bus.query_json(b, key)
+        assert replies and replies[0]["component"] == "edge"
+        q.undeclare()
+
+
+def test_bad_config_file_is_one_line(tmp_path):
+    (tmp_path / "z.json5").write_text("{ not: json5 ")
+    with pytest.raises(GesturelinkError, match="z.json5: not a usable Zenoh config"):
+        bus.zenoh_config(bus.ZenohConfig(config_file=tmp_path / "z.json5"))
+
+
+def test_config_flags_reach_zenoh():
+    conf = bus.zenoh_config(bus.ZenohConfig(mode="client", connect=["tcp/127.0.0.1:1"]))
+    assert json.loads(conf.get_json("mode")) == "client"
+    assert json.loads(conf.get_json("scouting/multicast/enabled")) is False
+    assert isinstance(conf, zenoh.Config)
