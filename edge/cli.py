@@ -15,6 +15,8 @@ import typer
 
 from edge.errors import GesturelinkError
 
+DEFAULT_MODEL = Path(__file__).resolve().parent.parent / "models" / "gesture.int8.onnx"
+
 app = typer.Typer(
     add_completion=False,
     no_args_is_help=True,
@@ -77,6 +79,56 @@ def layout() -> None:
 
 
 @app.command()
+def detect(
+    folder: Path = typer.Argument(..., help="a SHREC'21-format folder (FOLDER/sequences/<id>.txt)"),
+    out: Path = typer.Option(..., "--out", help="submission file to write (official format)"),
+    model: Path = typer.Option(DEFAULT_MODEL, "--model", help="ONNX model (its metadata says everything else)"),
+    delays: Optional[Path] = typer.Option(None, "--delays", help="also write each gesture's reporting frame (JSON)"),
+    threads: int = typer.Option(1, help="ONNX Runtime intra-op threads"),
+) -> None:
+    """Run the shipped pipeline over every sequence of a folder, frame by frame, and write a submission.
+
+    Example: gesturelink detect data/training_set --out runs/sub.txt --delays runs/delays.json
+    """
+    from edge.detect import detect_folder
+    from edge.model import OrtConfig
+
+    found = detect_folder(folder, model, out, delays, OrtConfig(intra_op_threads=threads))
+    typer.echo(f"{sum(map(len, found.values()))} gestures in {len(found)} sequences -> {out}")
+
+
+@app.command()
+def train(
+    data: Path = typer.Option(Path("data/training_set"), help="the unpacked SHREC'21 training folder"),
+    out: Path = typer.Option(Path("models"), help="where the shipped models and the model card go"),
+    runs: Path = typer.Option(Path("runs"), help="where training runs and reports go"),
+    epochs: int = typer.Option(16, help="epochs per training run"),
+) -> None:
+    """Reproduce the shipped model: two cross-validation runs, one run on all 108 sequences, then thresholds,
+    decoder settings, ONNX export, int8 quantization, parity checks and the model card (needs the `train` extra).
+
+    Example: gesturelink train --data data/training_set --out models
+    """
+    try:
+        from export.reproduce import reproduce
+    except ImportError as e:
+        raise GesturelinkError(f"training needs the train extra (pip install -e '.[train]'): {e}") from None
+    reproduce(data, out, runs, epochs)
+
+
+@app.command()
+def benchmark(out: Path = typer.Option(Path("runs/benchmark.json"), help="where the figures are written")) -> None:
+    """Latency of the shipped models and the recognizer on this machine (printed and written as JSON).
+
+    Example: gesturelink benchmark --out runs/benchmark.json
+    """
+    from edge import bench
+
+    typer.echo(bench.format_figures(bench.run(out)))
+    typer.echo(f"\nwritten to {out}")
+
+
+@app.command()
 def demo(out: Path = typer.Option(Path("runs/demo"), help="folder for the demo's outputs")) -> None:
     """Run the whole pipeline on the embedded defaults (what `make demo` runs).
 
@@ -85,6 +137,81 @@ def demo(out: Path = typer.Option(Path("runs/demo"), help="folder for the demo's
     from edge import demo as demo_mod
 
     raise typer.Exit(demo_mod.run(out))
+
+
+# ---- the edge runtime (edge.runtime): run, record --------------------------------------------------------------------
+
+_SOURCE = typer.Option(None, "--source", help="leap | replay | synthetic (default: the config file's)")
+_INPUT = typer.Option(None, "--input", help="replay: a SHREC'21 sequence file or a gesturelink recording")
+_SPEED = typer.Option(None, "--speed", help="replay/synthetic: 1 recorded rate, 2 twice as fast, 0 as fast as possible")
+_HAND = typer.Option(None, "--hand", help="leap: left | right | first")
+_SEED = typer.Option(None, "--seed", help="synthetic: stream seed")
+_CONFIG = typer.Option(None, "--config", help="TOML config file (its runtime table); flags override it")
+
+
+@app.command()
+def run(
+    source: Optional[str] = _SOURCE,
+    input: Optional[Path] = _INPUT,
+    speed: Optional[float] = _SPEED,
+    hand: Optional[str] = _HAND,
+    seed: Optional[int] = _SEED,
+    cell: Optional[str] = typer.Option(None, "--cell", help="cell id (key chunk)"),
+    station: Optional[str] = typer.Option(None, "--station", help="station id (key chunk)"),
+    model: Optional[Path] = typer.Option(None, "--model", help="ONNX model (default: models/gesture.int8.onnx)"),
+    scores: Optional[bool] = typer.Option(None, "--scores/--no-scores", help="publish per-window scores"),
+    wait: Optional[float] = typer.Option(None, "--wait-for-subscriber", help="s to wait for a gesture subscriber"),
+    threads: Optional[int] = typer.Option(None, "--threads", help="ONNX Runtime intra-op threads (default: 1)"),
+    mode: Optional[str] = typer.Option(None, "--mode", help="zenoh: peer | client"),
+    connect: Optional[list[str]] = typer.Option(None, "--connect", help="zenoh endpoint to connect to (repeatable)"),
+    listen: Optional[list[str]] = typer.Option(None, "--listen", help="zenoh endpoint to listen on (repeatable)"),
+    zenoh_config: Optional[Path] = typer.Option(None, "--zenoh-config", help="a Zenoh JSON5 config file"),
+    config: Optional[Path] = _CONFIG,
+) -> None:
+    """Recognize gestures live and publish them on gesturelink/<cell>/<station>/gesture.
+
+    Example: gesturelink run --source replay --input data/training_set/sequences/1.txt --cell c1 --station s1
+    --listen tcp/127.0.0.1:7447 --speed 1
+    """
+    import signal
+
+    from edge.runtime import config as rc
+    from edge.runtime.loop import run as run_loop
+
+    flags = {"cell": cell, "station": station, "model": str(model) if model else None,
+             "publish.scores": scores, "publish.wait_for_subscriber_s": wait, "inference.intra_op_threads": threads,
+             **rc.source_flags(source, input, speed, hand, seed), **rc.zenoh_flags(mode, connect, listen, zenoh_config)}
+    cfg = rc.load_config(config, flags)
+    signal.signal(signal.SIGTERM, signal.default_int_handler)  # systemd's stop: the same clean shutdown as Ctrl-C
+    result = run_loop(cfg)
+    typer.echo(result.summary())
+
+
+@app.command()
+def record(
+    out: Path = typer.Option(..., "--out", help="the recording to write (.jsonl)"),
+    source: Optional[str] = _SOURCE,
+    input: Optional[Path] = _INPUT,
+    speed: Optional[float] = _SPEED,
+    hand: Optional[str] = _HAND,
+    seed: Optional[int] = _SEED,
+    duration: Optional[float] = typer.Option(None, "--duration", help="s of sensor time to record"),
+    frames: Optional[int] = typer.Option(None, "--frames", help="frames to record"),
+    config: Optional[Path] = _CONFIG,
+) -> None:
+    """Record any source to a gesturelink recording (JSON lines, sensor timestamps), for `run --source replay`.
+
+    Example: gesturelink record --source leap --hand right --duration 60 --out runs/s1.jsonl
+    """
+    import signal
+
+    from edge.runtime import config as rc
+    from edge.runtime.record import record as record_source
+
+    src = rc.load_source_config(config, rc.source_flags(source, input, speed, hand, seed))
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
+    counts = record_source(src, out, duration_s=duration, max_frames=frames)
+    typer.echo(f"{out}: {counts['frames']} frames ({counts['no_hand']} without a hand) in {counts['wall_s']:.1f} s")
 
 
 def _choice(enum_cls, value: str, flag: str):

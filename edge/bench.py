@@ -1,0 +1,92 @@
+"""`make benchmark`: per-window latency of the shipped models on ONNX Runtime, the whole recognizer step, and
+(where the runtime provides it) the live loop against a paced 120 fps replay. Prints and writes its figures."""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+
+from edge import features
+from edge.model import OnnxModel, OrtConfig
+from edge.recognizer import Recognizer
+
+log = logging.getLogger(__name__)
+MODELS = Path(__file__).resolve().parent.parent / "models"
+
+
+def _percentiles(ms: list[float]) -> dict:
+    a = np.asarray(ms)
+    return {"n": len(a), "p50": float(np.percentile(a, 50)), "p95": float(np.percentile(a, 95)),
+            "p99": float(np.percentile(a, 99)), "mean": float(a.mean())}
+
+
+def window_latency(path: Path, cfg: OrtConfig, n: int = 2000, seed: int = 0) -> dict:
+    """ms per single-window inference (batch 1, what the live loop runs), after a warm-up."""
+    model = OnnxModel(path, cfg)
+    c = model.contract
+    rng = np.random.default_rng(seed)
+    x = features.window_features(rng.normal(size=(1, c.window, 20, features.CHANNELS)).astype(np.float32))
+    for _ in range(100):
+        model.infer(x)
+    ms = []
+    for _ in range(n):
+        t = time.perf_counter()
+        model.infer(x)
+        ms.append((time.perf_counter() - t) * 1e3)
+    return _percentiles(ms)
+
+
+def recognizer_step(path: Path, frames: int = 5000, seed: int = 0) -> dict:
+    """ms per frame pushed through the whole recognizer (features, ring, ORT every stride frames, decoder)."""
+    rec = Recognizer(OnnxModel(path, OrtConfig()))
+    rng = np.random.default_rng(seed)
+    base = rng.normal(scale=0.05, size=(20, 7)).astype(np.float32)
+    ms = []
+    for i in range(1, frames + 1):
+        f = base + rng.normal(scale=0.002, size=base.shape).astype(np.float32)
+        t = time.perf_counter()
+        rec.push(f, i)
+        ms.append((time.perf_counter() - t) * 1e3)
+    return {"per_frame": _percentiles(ms), "stages": rec.timer.summary_ms()}
+
+
+def run(out: Path, models: Path = MODELS) -> dict:
+    figures: dict = {"machine": {"cpus": os.cpu_count(), "platform": platform.platform(),
+                                 "python": platform.python_version()}}
+    for name in ("gesture.onnx", "gesture.int8.onnx"):
+        path = models / name
+        figures[name] = {
+            "1 thread": window_latency(path, OrtConfig(intra_op_threads=1)),
+            "2 threads, no spinning": window_latency(path, OrtConfig(intra_op_threads=2, allow_spinning=False)),
+            "bytes": path.stat().st_size,
+        }
+    figures["recognizer gesture.int8.onnx"] = recognizer_step(models / "gesture.int8.onnx")
+    try:
+        from edge.runtime import bench as runtime_bench
+    except ImportError:
+        runtime_bench = None
+    if runtime_bench is not None:
+        figures["live loop"] = runtime_bench.run(models / "gesture.int8.onnx")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(figures, indent=1) + "\n")
+    return figures
+
+
+def format_figures(fig: dict) -> str:
+    lines = [f"machine: {fig['machine']['cpus']} CPUs, {fig['machine']['platform']}", "",
+             f"{'model, threads':<44}{'p50 ms':>9}{'p95 ms':>9}{'p99 ms':>9}"]
+    for name in ("gesture.onnx", "gesture.int8.onnx"):
+        for k in ("1 thread", "2 threads, no spinning"):
+            v = fig[name][k]
+            lines.append(f"{name + ', ' + k:<44}{v['p50']:>9.3f}{v['p95']:>9.3f}{v['p99']:>9.3f}")
+    r = fig["recognizer gesture.int8.onnx"]["per_frame"]
+    lines.append(f"{'recognizer push, per frame (int8)':<44}{r['p50']:>9.3f}{r['p95']:>9.3f}{r['p99']:>9.3f}")
+    if "live loop" in fig:
+        lines += ["", "live loop: " + json.dumps(fig["live loop"])]
+    return "\n".join(lines)

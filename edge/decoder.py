@@ -1,0 +1,183 @@
+"""Decoding: window probabilities to gesture events. One implementation, used by the live runtime and by the offline
+evaluator alike, so the two cannot disagree.
+
+Two layers:
+- `decide`: the published rule. The window's argmax class C stands only if P(C) >= threshold(C); otherwise the window
+  is "no gesture", and the decision says why.
+- `Decoder`: a causal state machine over decisions. A gesture opens after `open_windows` consecutive windows decide
+  it (per category: a held static shape can afford to wait, a 14-frame EXPAND cannot), is reported at that moment
+  (the onset event), and closes after `close_windows` windows that do not decide it (the offset event). It never
+  looks at a window after the one it is reporting on.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from pydantic import Field
+
+from edge import vocabulary
+from edge.config import Config
+
+NO = vocabulary.NO_GESTURE_INDEX
+
+
+class DecoderConfig(Config):
+    threshold_scale: float = Field(1.0, gt=0, le=1.5, description="lambda: thresholds are lambda x alpha(C)")
+    smoothing: int = Field(1, ge=1, le=8, description="causal moving average over this many windows' probabilities")
+    open_windows: dict[str, int] = Field(
+        default_factory=lambda: {"static": 2, "coarse": 1, "fine": 1},
+        description="consecutive deciding windows before a gesture is reported, per category",
+    )
+    close_windows: int = Field(2, ge=1, le=20, description="windows not deciding the gesture before it closes")
+    onset_shift: int = Field(0, ge=-200, le=200, description="frames added to the first window's start -> onset")
+    offset_shift: int = Field(0, ge=-200, le=200, description="frames taken off the last window's end -> offset")
+
+
+@dataclass(frozen=True)
+class Decision:
+    """What one window decided: a gesture, or "no gesture" and why."""
+
+    label: str
+    index: int
+    score: float  # probability of the argmax class
+    threshold: float  # the threshold it had to reach (0 when the argmax is "no gesture")
+    reason: str | None = None  # why it is "no gesture"
+
+    @property
+    def is_gesture(self) -> bool:
+        return self.index != NO
+
+
+def decide(probs: np.ndarray, thresholds: np.ndarray) -> Decision:
+    """The published rule: argmax C, kept if P(C) >= threshold(C), else "no gesture"."""
+    c = int(np.argmax(probs))
+    p = float(probs[c])
+    if c == NO:
+        return Decision(vocabulary.NO_GESTURE, NO, p, 0.0, "no-gesture class has the highest probability")
+    label, thr = vocabulary.CLASSES[c], float(thresholds[c])
+    if p < thr:
+        return Decision(vocabulary.NO_GESTURE, NO, p, thr, f"{label} {p:.3f} below its threshold {thr:.3f}")
+    return Decision(label, c, p, thr)
+
+
+@dataclass(frozen=True)
+class DecoderEvent:
+    kind: Literal["onset", "offset"]
+    label: str
+    score: float  # best probability of the label over the event so far
+    threshold: float
+    onset_frame: int  # estimated first frame of the gesture (1-based)
+    reported_frame: int  # last frame the decoder had seen when it emitted this
+    end_frame: int | None = None  # estimated last frame, on offset
+
+
+@dataclass
+class _Active:
+    label: str
+    index: int
+    onset: int
+    last_end: int
+    score: float
+    threshold: float
+    misses: int = 0
+
+
+class Decoder:
+    """Causal window-decision to event decoder. Feed `step` one window at a time, in order."""
+
+    def __init__(self, thresholds: np.ndarray, window: int, cfg: DecoderConfig | None = None):
+        self.cfg = cfg or DecoderConfig()
+        self.thresholds = np.asarray(thresholds, dtype=np.float32) * self.cfg.threshold_scale
+        self.window = window
+        self.reset()
+
+    def reset(self) -> list[DecoderEvent]:
+        """Forget the history (a gap or a lost hand); closes an open gesture first."""
+        closed = self.finish() if hasattr(self, "_active") else []
+        self._history: deque[np.ndarray] = deque(maxlen=self.cfg.smoothing)
+        self._active: _Active | None = None
+        self._candidate: tuple[int, int, int] | None = None  # (class index, count, first window end)
+        self.last_decision: Decision | None = None
+        return closed
+
+    def step(self, probs: np.ndarray, end_frame: int) -> list[DecoderEvent]:
+        """Decide the window that ends at `end_frame` (1-based) and return the events it causes."""
+        self._history.append(np.asarray(probs, dtype=np.float32))
+        smoothed = self._history[0] if len(self._history) == 1 else np.mean(self._history, axis=0)
+        d = self.last_decision = decide(smoothed, self.thresholds)
+        events: list[DecoderEvent] = []
+        if self._active is not None:
+            a = self._active
+            if d.index == a.index:
+                a.last_end, a.misses, a.score = end_frame, 0, max(a.score, d.score)
+                return events
+            a.misses += 1
+            if a.misses < self.cfg.close_windows:
+                return events
+            events.append(self._close(end_frame))
+        events.extend(self._maybe_open(d, end_frame))
+        return events
+
+    def finish(self) -> list[DecoderEvent]:
+        """Close an open gesture at the end of the stream."""
+        if self._active is None:
+            return []
+        return [self._close(self._active.last_end)]
+
+    def _maybe_open(self, d: Decision, end_frame: int) -> list[DecoderEvent]:
+        if not d.is_gesture:
+            self._candidate = None
+            return []
+        c = self._candidate
+        self._candidate = (d.index, c[1] + 1, c[2]) if c and c[0] == d.index else (d.index, 1, end_frame)
+        index, count, first_end = self._candidate
+        need = self.cfg.open_windows.get(vocabulary.category(d.label).value, 1)
+        if count < need:
+            return []
+        onset = max(1, first_end - self.window + 1 + self.cfg.onset_shift)
+        self._active = _Active(d.label, index, onset, end_frame, d.score, d.threshold)
+        self._candidate = None
+        return [DecoderEvent("onset", d.label, d.score, d.threshold, onset, end_frame)]
+
+    def _close(self, reported: int) -> DecoderEvent:
+        a, self._active = self._active, None
+        end = max(a.onset, a.last_end - self.cfg.offset_shift)
+        return DecoderEvent("offset", a.label, a.score, a.threshold, a.onset, reported, end)
+
+
+@dataclass(frozen=True)
+class DecodedGesture:
+    """A closed gesture: its interval for a submission and the frame at which it was reported."""
+
+    label: str
+    start: int
+    end: int
+    reported_frame: int
+    score: float
+
+
+def pair_events(events: list[DecoderEvent]) -> list[DecodedGesture]:
+    """Closed gestures from a stream's onset/offset events (each offset closes the onset before it)."""
+    out, onset = [], None
+    for ev in events:
+        if ev.kind == "onset":
+            onset = ev
+        elif onset is not None:
+            out.append(DecodedGesture(ev.label, ev.onset_frame, ev.end_frame, onset.reported_frame, ev.score))
+            onset = None
+    return out
+
+
+def decode_windows(probs: np.ndarray, ends: np.ndarray, thresholds: np.ndarray, window: int,
+                   cfg: DecoderConfig | None = None) -> list[DecodedGesture]:
+    """Decode a whole sequence's window probabilities (in order) with the streaming decoder."""
+    dec = Decoder(thresholds, window, cfg)
+    events: list[DecoderEvent] = []
+    for p, e in zip(probs, ends):
+        events.extend(dec.step(p, int(e)))
+    events.extend(dec.finish())
+    return pair_events(events)

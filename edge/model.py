@@ -1,0 +1,131 @@
+"""The model contract and the ONNX Runtime session. Everything about a model (input, classes, window, stride, frame
+rate, normalisation, thresholds, decoder settings, provenance) is read from the model file's metadata, so nothing is
+configured twice and a model can never be run with another model's settings.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+from pathlib import Path
+
+import numpy as np
+import onnxruntime as ort
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from edge import features, skeleton, vocabulary
+from edge.config import Config
+from edge.decoder import DecoderConfig
+from edge.errors import InputError
+
+log = logging.getLogger(__name__)
+
+METADATA_KEY = "gesturelink"
+CONTRACT_VERSION = 1
+INPUT_NAME = "windows"
+OUTPUT_NAME = "probabilities"
+
+
+class OrtConfig(Config):
+    intra_op_threads: int = Field(
+        1, ge=1, le=16, description="threads per operator: 1 on a 2-core box shared with Zenoh and pybullet"
+    )
+    allow_spinning: bool = Field(
+        False, description="busy-wait between ops: faster alone, but spinning threads gave 4.5 ms p99 spikes when shared"
+    )
+    graph_optimization: str = Field("all", pattern="^(basic|extended|all)$", description="ORT graph optimisation level")
+
+
+class ModelContract(BaseModel):
+    """What the model file promises: written by export, read by every consumer."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    contract_version: int = CONTRACT_VERSION
+    model_id: str
+    input_name: str = INPUT_NAME
+    input_shape: list[int | str] = Field(description="['batch', window, joints, channels]")
+    output_name: str = OUTPUT_NAME
+    classes: list[str]
+    joints: list[str]
+    window: int = Field(gt=0, description="frames per window")
+    stride: int = Field(gt=0, description="frames between windows")
+    frame_rate_hz: float = Field(gt=0, description="the rate the model's frames are at; sources are resampled to it")
+    normalisation: dict
+    thresholds: list[float] = Field(description="per class, in `classes` order: what the runtime applies")
+    alpha: list[float] = Field(description="the published alpha(C), mean probability of correct windows")
+    decoder: DecoderConfig
+    training: dict = Field(default_factory=dict, description="data, split, epochs, seed, git revision")
+    quantization: str = "fp32"
+
+    def check_compatible(self, path: str | Path) -> None:
+        """Refuse a model whose classes, joints or features differ from this runtime's."""
+        for what, theirs, ours in (
+            ("classes", self.classes, list(vocabulary.CLASSES)),
+            ("joints", self.joints, list(skeleton.JOINTS)),
+            ("normalisation.version", self.normalisation.get("version"), features.VERSION),
+        ):
+            if theirs != ours:
+                raise InputError(path, f"model metadata {what} {theirs!r} does not match this runtime's {ours!r}")
+        if len(self.thresholds) != len(self.classes):
+            raise InputError(path, f"{len(self.thresholds)} thresholds for {len(self.classes)} classes")
+
+
+def file_sha256(path: str | Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def parse_contract(path: str | Path, metadata: dict[str, str]) -> ModelContract:
+    if METADATA_KEY not in metadata:
+        raise InputError(path, f"not a gesturelink model: no '{METADATA_KEY}' metadata")
+    try:
+        contract = ModelContract.model_validate_json(metadata[METADATA_KEY])
+    except ValidationError as e:
+        err = e.errors()[0]
+        where = ".".join(str(p) for p in err["loc"])
+        raise InputError(path, err["msg"], field=f"metadata {where}") from None
+    contract.check_compatible(path)
+    return contract
+
+
+class OnnxModel:
+    """An ONNX Runtime CPU session over a gesturelink model, with its contract."""
+
+    def __init__(self, path: str | Path, cfg: OrtConfig | None = None):
+        self.path = Path(path)
+        cfg = cfg or OrtConfig()
+        if not self.path.is_file():
+            raise InputError(self.path, "model file not found")
+        opts = ort.SessionOptions()
+        opts.intra_op_num_threads = cfg.intra_op_threads
+        opts.inter_op_num_threads = 1
+        opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+        opts.add_session_config_entry("session.intra_op.allow_spinning", "1" if cfg.allow_spinning else "0")
+        opts.graph_optimization_level = {
+            "basic": ort.GraphOptimizationLevel.ORT_ENABLE_BASIC,
+            "extended": ort.GraphOptimizationLevel.ORT_ENABLE_EXTENDED,
+            "all": ort.GraphOptimizationLevel.ORT_ENABLE_ALL,
+        }[cfg.graph_optimization]
+        try:
+            self.session = ort.InferenceSession(str(self.path), opts, providers=["CPUExecutionProvider"])
+        except Exception as e:  # ORT raises its own types for a corrupt or non-ONNX file
+            raise InputError(self.path, f"not a loadable ONNX model: {str(e).splitlines()[0][:200]}") from None
+        meta = self.session.get_modelmeta().custom_metadata_map
+        self.contract = parse_contract(self.path, meta)
+        inputs = self.session.get_inputs()
+        if [i.name for i in inputs] != [self.contract.input_name]:
+            raise InputError(self.path, f"inputs {[i.name for i in inputs]} do not match the contract")
+        self.sha256 = file_sha256(self.path)
+        self.thresholds = np.asarray(self.contract.thresholds, dtype=np.float32)
+        log.info("Loaded model %s (%s, sha256 %s..., W=%d stride=%d %.0f Hz, %d intra-op thread(s))",
+                 self.contract.model_id, self.path, self.sha256[:12], self.contract.window, self.contract.stride,
+                 self.contract.frame_rate_hz, cfg.intra_op_threads)
+
+    def infer(self, windows: np.ndarray) -> np.ndarray:
+        """(B, W, 20, 9) float32 window features -> (B, 18) probabilities."""
+        return self.session.run([self.contract.output_name], {self.contract.input_name: windows})[0]
+
+
+def contract_json(contract: ModelContract) -> str:
+    return json.dumps(contract.model_dump(mode="json"), separators=(",", ":"))

@@ -1,0 +1,125 @@
+"""The recognizer: a spatial graph convolution over the hand inside each frame (S-GCN), then a transformer encoder
+across time, global pooling and a classifier over the 17 gestures plus "no gesture".
+
+One token per frame: the graph convolution runs on every frame, its joint features are flattened into the frame's
+token, and attention runs over the W frame tokens (the public reference code of this family attends across joints
+within a frame instead; that is the bug this design avoids). A window costs ~7 M multiply-adds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+from edge import features, skeleton, vocabulary
+
+
+@dataclass
+class ModelConfig:
+    window: int = 40  # frames per window at 50 Hz (0.8 s): covers a whole short gesture, most of a long one
+    in_channels: int = features.CHANNELS  # relative position, velocity, trajectory
+    max_hop: int = 2  # graph partitions: self, neighbours, neighbours of neighbours
+    gcn_channels: tuple[int, ...] = (32, 48)  # two S-GCN layers
+    d_model: int = 64  # token width
+    heads: int = 8  # as published
+    layers: int = 6  # as published
+    ffn: int = 128  # feed-forward width (2 x d_model keeps the encoder cheap on 2 cores)
+    dropout: float = 0.1
+    classes: int = len(vocabulary.CLASSES)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+class SpatialGraphConv(nn.Module):
+    """Graph convolution over the joints of each frame: sum_k (A_k * M_k) X W_k, with learnable edge importance M."""
+
+    def __init__(self, adjacency: torch.Tensor, c_in: int, c_out: int):
+        super().__init__()
+        self.register_buffer("adjacency", adjacency)  # (K, V, V), row i aggregates the neighbours of joint i
+        self.importance = nn.Parameter(torch.ones_like(adjacency))
+        self.linear = nn.Linear(adjacency.shape[0] * c_in, c_out)
+        self.norm = nn.LayerNorm(c_out)
+        self.residual = nn.Linear(c_in, c_out) if c_in != c_out else nn.Identity()
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        N, V, C = x.shape  # N = batch x frames
+        K = self.adjacency.shape[0]
+        a = (self.adjacency * self.importance).reshape(K * V, V)
+        agg = torch.matmul(a, x)  # (N, K*V, C): all partitions in one MatMul
+        agg = agg.reshape(N, K, V, C).transpose(1, 2).reshape(N, V, K * C)  # (N, V, K*C)
+        return F.gelu(self.norm(self.linear(agg)) + self.residual(x))
+
+
+class Block(nn.Module):
+    """Pre-norm transformer encoder layer with plain ops (exports to ONNX opset 18 without fused kernels)."""
+
+    def __init__(self, cfg: ModelConfig):
+        super().__init__()
+        self.heads = cfg.heads
+        self.ln1 = nn.LayerNorm(cfg.d_model)
+        self.qkv = nn.Linear(cfg.d_model, 3 * cfg.d_model)
+        self.proj = nn.Linear(cfg.d_model, cfg.d_model)
+        self.ln2 = nn.LayerNorm(cfg.d_model)
+        self.ffn = nn.Sequential(nn.Linear(cfg.d_model, cfg.ffn), nn.GELU(), nn.Linear(cfg.ffn, cfg.d_model))
+        self.drop = nn.Dropout(cfg.dropout)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        B, T, D = x.shape
+        h = self.heads
+        q, k, v = self.qkv(self.ln1(x)).reshape(B, T, 3, h, D // h).permute(2, 0, 3, 1, 4)  # each (B, h, T, D/h)
+        att = torch.softmax(q @ k.transpose(-1, -2) * (D // h) ** -0.5, dim=-1)  # (B, h, T, T): across frames
+        y = (att @ v).transpose(1, 2).reshape(B, T, D)  # (B, T, D)
+        x = x + self.drop(self.proj(y))
+        return x + self.drop(self.ffn(self.ln2(x)))
+
+
+class GestureNet(nn.Module):
+    def __init__(self, cfg: ModelConfig):
+        super().__init__()
+        self.cfg = cfg
+        adjacency = torch.from_numpy(skeleton.hop_partitions(cfg.max_hop)).transpose(1, 2).contiguous()
+        widths = (cfg.in_channels,) + tuple(cfg.gcn_channels)
+        self.gcn = nn.ModuleList(SpatialGraphConv(adjacency, a, b) for a, b in zip(widths[:-1], widths[1:]))
+        self.token = nn.Linear(skeleton.NUM_JOINTS * widths[-1], cfg.d_model)
+        self.pos = nn.Parameter(torch.zeros(1, cfg.window, cfg.d_model))
+        self.blocks = nn.ModuleList(Block(cfg) for _ in range(cfg.layers))
+        self.ln = nn.LayerNorm(cfg.d_model)
+        self.head = nn.Linear(cfg.d_model, cfg.classes)
+        nn.init.normal_(self.pos, std=0.02)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """(B, W, 20, 9) window features -> (B, 18) logits."""
+        B, T, V, C = x.shape
+        z = x.reshape(B * T, V, C)
+        for layer in self.gcn:
+            z = layer(z)  # (B*T, V, C')
+        z = self.token(z.reshape(B, T, -1)) + self.pos  # (B, T, d): one token per frame
+        for block in self.blocks:
+            z = block(z)
+        return self.head(self.ln(z.mean(dim=1)))  # global average pooling over time
+
+
+class Probabilities(nn.Module):
+    """What ships: the network followed by softmax, so the runtime and the thresholds see probabilities."""
+
+    def __init__(self, net: GestureNet):
+        super().__init__()
+        self.net = net
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.softmax(self.net(x), dim=-1)
+
+
+def count_macs(cfg: ModelConfig) -> int:
+    """Multiply-adds of one window (matmuls only; norms and activations are small beside them)."""
+    V, T, d = skeleton.NUM_JOINTS, cfg.window, cfg.d_model
+    K = cfg.max_hop + 1
+    widths = (cfg.in_channels,) + tuple(cfg.gcn_channels)
+    macs = sum(T * (K * V * V * a + V * K * a * b + (V * a * b if a != b else 0)) for a, b in zip(widths, widths[1:]))
+    macs += T * V * widths[-1] * d
+    per_block = T * d * 3 * d + 2 * T * T * d + T * d * d + 2 * T * d * cfg.ffn
+    return macs + cfg.layers * per_block + d * cfg.classes

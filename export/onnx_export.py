@@ -1,0 +1,116 @@
+"""ONNX export with the model contract in its metadata, int8 quantization (dynamic and static), and parity checks.
+
+The contract travels inside the file (metadata key "gesturelink"), so the runtime reads window, stride, classes,
+thresholds, normalisation and decoder settings from the model itself.
+"""
+
+from __future__ import annotations
+
+import logging
+import subprocess
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import onnx
+import torch
+
+from edge import features, skeleton, vocabulary
+from edge.model import INPUT_NAME, METADATA_KEY, OUTPUT_NAME, ModelContract, OnnxModel, OrtConfig, contract_json
+from export.model import GestureNet, Probabilities
+
+log = logging.getLogger(__name__)
+OPSET = 18  # 18-20 are safe; 23 emits the Attention op, which ORT's quantization tools break on
+
+
+def git_revision() -> str:
+    try:
+        rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True)
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True,
+                               text=True).stdout.strip()
+        return rev.stdout.strip() + ("-dirty" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def make_contract(net: GestureNet, model_id: str, stride: int, alpha, thresholds, decoder, training: dict,
+                  quantization: str = "fp32") -> ModelContract:
+    return ModelContract(
+        model_id=model_id,
+        input_shape=["batch", net.cfg.window, skeleton.NUM_JOINTS, features.CHANNELS],
+        classes=list(vocabulary.CLASSES),
+        joints=list(skeleton.JOINTS),
+        window=net.cfg.window,
+        stride=stride,
+        frame_rate_hz=50.0,
+        normalisation=features.describe(),
+        thresholds=[float(t) for t in thresholds],
+        alpha=[float(a) for a in alpha],
+        decoder=decoder,
+        training=training,
+        quantization=quantization,
+    )
+
+
+def write_metadata(path: str | Path, contract: ModelContract) -> None:
+    """Put the contract into the file's metadata (replacing an older one)."""
+    m = onnx.load(str(path))
+    keep = [p for p in m.metadata_props if p.key != METADATA_KEY]
+    del m.metadata_props[:]
+    m.metadata_props.extend(keep)
+    m.metadata_props.add(key=METADATA_KEY, value=contract_json(contract))
+    m.doc_string = f"gesturelink gesture recognizer {contract.model_id}"
+    onnx.save(m, str(path))
+
+
+def export_fp32(net: GestureNet, path: str | Path, contract: ModelContract) -> Path:
+    """Export softmax(net) with a dynamic batch axis at opset 18, then attach the contract."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    wrapped = Probabilities(net).eval()
+    example = torch.zeros(2, net.cfg.window, skeleton.NUM_JOINTS, features.CHANNELS)
+    batch = torch.export.Dim("batch", min=1, max=4096)
+    torch.onnx.export(
+        wrapped, (example,), str(path), input_names=[INPUT_NAME], output_names=[OUTPUT_NAME],
+        opset_version=OPSET, dynamo=True, dynamic_shapes={"x": {0: batch}}, external_data=False,
+    )
+    write_metadata(path, contract)
+    return path
+
+
+def quantize_dynamic(fp32: Path, out: Path, contract: ModelContract) -> Path:
+    """Dynamic int8 on MatMul: weights int8 offline, activations quantized per call (no calibration needed)."""
+    from onnxruntime.quantization import QuantType, quantize_dynamic as qd
+
+    qd(str(fp32), str(out), op_types_to_quantize=["MatMul"], weight_type=QuantType.QInt8, per_channel=False)
+    write_metadata(out, contract.model_copy(update={"quantization": "int8-dynamic-matmul"}))
+    return out
+
+
+def quantize_static(fp32: Path, out: Path, contract: ModelContract, calibration: np.ndarray) -> Path:
+    """Static QDQ int8, MatMul only, U8 activations / S8 weights, per-tensor, calibrated on validation windows."""
+    from onnxruntime.quantization import CalibrationDataReader, QuantFormat, QuantType, quantize_static as qs
+    from onnxruntime.quantization.shape_inference import quant_pre_process
+
+    class Reader(CalibrationDataReader):
+        def __init__(self):
+            self.batches = iter([{INPUT_NAME: calibration[k : k + 64]} for k in range(0, len(calibration), 64)])
+
+        def get_next(self):
+            return next(self.batches, None)
+
+    with tempfile.TemporaryDirectory() as tmp:
+        pre = Path(tmp) / "pre.onnx"
+        quant_pre_process(str(fp32), str(pre), skip_symbolic_shape=True)
+        qs(str(pre), str(out), Reader(), quant_format=QuantFormat.QDQ, op_types_to_quantize=["MatMul"],
+           activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8, per_channel=False)
+    write_metadata(out, contract.model_copy(update={"quantization": "int8-static-qdq-matmul"}))
+    return out
+
+
+def parity_torch_vs_ort(net: GestureNet, path: Path, windows: np.ndarray) -> float:
+    """Max |torch - ORT| over the given windows' probabilities."""
+    with torch.no_grad():
+        ref = torch.softmax(net.eval()(torch.from_numpy(windows)), dim=-1).numpy()
+    got = OnnxModel(path, OrtConfig()).infer(windows)
+    return float(np.abs(ref - got).max())
