@@ -65,6 +65,8 @@ def build_and_write(args) -> dict:
     exp = pl.export_models(net_f, info_f, alpha, decoder, work / "final", "gesture", calib,
                            {"role": "shipped", "thresholds_from": "mean alpha(C) of the CV folds" if args.final
                             else "alpha(C) on this model's validation split"})
+    for k, f in enumerate(folds):
+        dataset.write_split_folder(args.data, f["val_ids"], Path("data/splits") / f"fold{k}-val")
     args.out.mkdir(parents=True, exist_ok=True)
     shutil.copy(exp["fp32"], args.out / "gesture.onnx")
     shutil.copy(exp[ship], args.out / "gesture.int8.onnx")

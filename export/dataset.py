@@ -111,3 +111,17 @@ def augment(seq: Sequence, rng: np.random.Generator, cfg: AugmentConfig) -> tupl
         for iv in seq.intervals
     )
     return pos.astype(np.float32), intervals
+
+
+def write_split_folder(data: str | Path, ids: list[int], out: str | Path) -> Path:
+    """A SHREC'21-format folder holding only `ids` (sequences linked, not copied), so `gesturelink detect` and
+    `gesturelink score` run on a validation split unchanged. Lives under data/, which git ignores."""
+    data, out = Path(data), Path(out)
+    (out / "sequences").mkdir(parents=True, exist_ok=True)
+    truth = shrec.read_annotations(shrec.find_annotations(data))
+    for i in ids:
+        link = out / "sequences" / f"{i}.txt"
+        if not link.exists():
+            link.symlink_to((data / "sequences" / f"{i}.txt").resolve())
+    shrec.write_submission(out / "annotations.txt", {i: truth.sequences[i] for i in ids})
+    return out
