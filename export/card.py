@@ -52,8 +52,9 @@ def build_and_write(args) -> dict:
         rep = evaluate.score_decoded(decoded, truth0)
         variants[kind] = {"decoded": decoded, "report": rep, "latency_ms": latency_ms(exp0[kind], calib0[:1]),
                           "bytes": exp0[kind].stat().st_size}
-    ship = max(("dynamic", "static"), key=lambda k: (variants[k]["report"].jaccard,
-                                                     -variants[k]["latency_ms"]["p50"]))
+    # Ship the faster int8 variant unless the other is clearly more accurate (> 0.01 Jaccard on validation).
+    fast, slow = sorted(("dynamic", "static"), key=lambda k: variants[k]["latency_ms"]["p50"])
+    ship = slow if variants[slow]["report"].jaccard > variants[fast]["report"].jaccard + 0.01 else fast
     agreement0 = {k: pl.event_agreement(variants["fp32"]["decoded"], variants[k]["decoded"])
                   for k in ("dynamic", "static")}
     # The shipped model: trained on every sequence; its thresholds are the folds' mean alpha(C), since a model
@@ -116,7 +117,7 @@ def render(s: dict, variants: dict, cv: dict, ship: str) -> str:
              "## Files", "", "| file | bytes | sha256 |", "|---|---|---|"]
     for name, f in s["files"].items():
         lines.append(f"| {name} | {f['bytes']:,} | `{f['sha256']}` |")
-    lines += ["", f"`gesture.int8.onnx` is the {ship} int8 variant (chosen on validation Jaccard, then latency).",
+    lines += ["", f"`gesture.int8.onnx` is the {ship} int8 variant (the faster one, unless the other is > 0.01 Jaccard better).",
               "", "## Splits", ""]
     for k, ids in enumerate(s["val_ids"]):
         lines.append(f"- fold {k} validation ({len(ids)} sequences, id % 4 == {k}): {', '.join(map(str, ids))}")

@@ -67,9 +67,9 @@ GRID = {
     "smoothing": [1, 2],
     "static_open": [2, 3, 4],
     "dynamic_open": [1, 2],
-    "close_windows": [1, 2, 3],
-    "onset_shift": [0, 10, 20],
-    "offset_shift": [0, 10, 20],
+    "close_windows": [1, 2],
+    "onset_shift": [0, 15],
+    "offset_shift": [0, 15],
 }
 
 

@@ -98,17 +98,22 @@ def event_agreement(a: dict, b: dict) -> float:
 
 
 def calibration_windows(net: GestureNet, seqs: list[dataset.Sequence], n: int = 2048, seed: int = 0) -> np.ndarray:
+    """`n` random runtime-stride windows from `seqs` (for static-quantization calibration and parity checks)."""
     from edge import features
 
     rng = np.random.default_rng(seed)
     W = net.cfg.window
+    picks = [(s, e) for s in seqs for e in features.window_ends(len(s.frames), W, STRIDE)]
+    chosen = rng.choice(len(picks), size=min(n, len(picks)), replace=False)
+    by_seq: dict[int, list[int]] = {}
+    for k in chosen:
+        by_seq.setdefault(picks[k][0].id, []).append(int(picks[k][1]))
     out = []
     for s in seqs:
-        ff = features.frame_features(s.frames)
-        ends = features.window_ends(len(s.frames), W, STRIDE)
-        out.append(features.window_features(np.stack([ff[e - W : e] for e in ends])))
-    allw = np.concatenate(out)
-    return allw[rng.choice(len(allw), size=min(n, len(allw)), replace=False)]
+        if s.id in by_seq:
+            ff = features.frame_features(s.frames)
+            out.append(features.window_features(np.stack([ff[e - W : e] for e in by_seq[s.id]])))
+    return np.concatenate(out)
 
 
 def main() -> None:

@@ -62,3 +62,20 @@ def test_detect_on_a_stream_equals_the_decoder_fed_window_by_window(tiny):
     assert len(streamed) >= 2 and key(streamed) == key(batch)
     # scores agree to float precision (batch 1 vs batch N in ORT)
     np.testing.assert_allclose([g.score for g in streamed], [g.score for g in batch], rtol=1e-5)
+
+
+def test_a_model_without_or_with_foreign_metadata_is_refused(tiny, tmp_path):
+    import onnx
+    import pytest
+
+    from edge.errors import InputError
+
+    _, path, contract = tiny
+    m = onnx.load(str(path))
+    del m.metadata_props[:]
+    onnx.save(m, str(tmp_path / "bare.onnx"))
+    with pytest.raises(InputError, match=r"bare\.onnx: not a gesturelink model: no 'gesturelink' metadata"):
+        OnnxModel(tmp_path / "bare.onnx")
+    onnx_export.write_metadata(tmp_path / "bare.onnx", contract.model_copy(update={"classes": ["A", "B"]}))
+    with pytest.raises(InputError, match=r"bare\.onnx: model metadata classes \['A', 'B'\] does not match"):
+        OnnxModel(tmp_path / "bare.onnx")
