@@ -173,8 +173,6 @@ def run(
     Example: gesturelink run --source replay --input data/training_set/sequences/1.txt --cell c1 --station s1
     --listen tcp/127.0.0.1:7447 --speed 1
     """
-    import signal
-
     from edge.runtime import config as rc
     from edge.runtime.loop import run as run_loop
 
@@ -182,7 +180,7 @@ def run(
              "publish.scores": scores, "publish.wait_for_subscriber_s": wait, "inference.intra_op_threads": threads,
              **rc.source_flags(source, input, speed, hand, seed), **rc.zenoh_flags(mode, connect, listen, zenoh_config)}
     cfg = rc.load_config(config, flags)
-    signal.signal(signal.SIGTERM, signal.default_int_handler)  # systemd's stop: the same clean shutdown as Ctrl-C
+    _interrupt_on_stop()
     result = run_loop(cfg)
     typer.echo(result.summary())
 
@@ -203,15 +201,179 @@ def record(
 
     Example: gesturelink record --source leap --hand right --duration 60 --out runs/s1.jsonl
     """
-    import signal
-
     from edge.runtime import config as rc
     from edge.runtime.record import record as record_source
 
     src = rc.load_source_config(config, rc.source_flags(source, input, speed, hand, seed))
-    signal.signal(signal.SIGTERM, signal.default_int_handler)
+    _interrupt_on_stop()
     counts = record_source(src, out, duration_s=duration, max_frames=frames)
     typer.echo(f"{out}: {counts['frames']} frames ({counts['no_hand']} without a hand) in {counts['wall_s']:.1f} s")
+
+
+def _interrupt_on_stop() -> None:
+    """SIGINT and SIGTERM both raise KeyboardInterrupt: the clean shutdown (timings printed, everything undeclared)
+    whether Ctrl-C, systemd's stop, or a shell that started us in the background with SIGINT ignored."""
+    import signal
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.default_int_handler)
+
+
+# ---- the robot side (edge.cell, edge.controller): controller, cell, keyboard, kpi ----------------------------------
+
+cell_app = typer.Typer(no_args_is_help=True, help="The simulated cobot cell (pybullet): run skills, replay inputs.")
+app.add_typer(cell_app, name="cell")
+
+_CELL = typer.Option(None, "--cell", help="cell id (key chunk)")
+_COBOT = typer.Option(None, "--cobot", help="cobot id (key chunk)")
+_MODE = typer.Option(None, "--mode", help="zenoh: peer | client")
+_CONNECT = typer.Option(None, "--connect", help="zenoh endpoint to connect to (repeatable)")
+_LISTEN = typer.Option(None, "--listen", help="zenoh endpoint to listen on (repeatable)")
+_ZENOH_CONFIG = typer.Option(None, "--zenoh-config", help="a Zenoh JSON5 config file")
+_CONTROLLER_CONFIG = typer.Option(None, "--config", help="TOML config file (its [controller] table); flags override")
+_ACTION_LOG = typer.Option(None, "--action-log", help="every input, command, event and state change (JSON lines)")
+_RECORD = typer.Option(None, "--record", help="render the cell headless into this animated GIF")
+_GUI = typer.Option(None, "--gui/--no-gui", help="pybullet's GUI (when a display exists)")
+
+
+def _controller_config(path: Optional[Path], flags: dict):
+    from edge.config import load
+    from edge.controller.config import ControllerConfig
+
+    return load(ControllerConfig, path, flags, section="controller")
+
+
+def _zenoh_flags(mode, connect, listen, zenoh_config) -> dict:
+    return {"zenoh.mode": mode, "zenoh.connect": connect or None, "zenoh.listen": listen or None,
+            "zenoh.config_file": str(zenoh_config) if zenoh_config else None}
+
+
+@app.command()
+def controller(
+    cell: Optional[str] = _CELL,
+    cobot: Optional[str] = _COBOT,
+    mode: Optional[str] = _MODE,
+    connect: Optional[list[str]] = _CONNECT,
+    listen: Optional[list[str]] = _LISTEN,
+    zenoh_config: Optional[Path] = _ZENOH_CONFIG,
+    config: Optional[Path] = _CONTROLLER_CONFIG,
+    action_log: Optional[Path] = _ACTION_LOG,
+    record: Optional[Path] = _RECORD,
+    gui: Optional[bool] = _GUI,
+    duration: Optional[float] = typer.Option(None, "--duration", help="s to serve (default: until Ctrl-C)"),
+) -> None:
+    """Serve the cell controller: gestures and keyboard commands in, the simulated cobot's commands, state and
+    events out (gesturelink/<cell>/cobot/<id>/...), status on .../status.
+
+    Example: gesturelink controller --cell cell1 --cobot arm1 --listen tcp/127.0.0.1:7447
+    --action-log runs/actions.jsonl
+    """
+    cfg = _controller_config(config, {"cell": cell, "cobot": cobot, "robot.gui": gui,
+                                      **_zenoh_flags(mode, connect, listen, zenoh_config)})
+    from edge.controller.service import serve  # after the config: a config error needs no physics engine
+
+    _interrupt_on_stop()
+    summary = serve(cfg, duration, action_log, record)
+    typer.echo(json.dumps(summary, indent=1))
+
+
+@cell_app.command("demo")
+def cell_demo(
+    tool: int = typer.Option(2, "--tool", min=1, max=4, help="tool 1-4"),
+    station: str = typer.Option("s1", "--station", help="station whose hand-over zone it goes to"),
+    speed: Optional[float] = typer.Option(None, "--joint-speed", help="joint speed limit, rad/s"),
+    config: Optional[Path] = _CONTROLLER_CONFIG,
+    record: Optional[Path] = _RECORD,
+    gui: Optional[bool] = _GUI,
+) -> None:
+    """Fetch a tool to a station and return it, straight on the simulated cell, and print how long each took.
+
+    Example: gesturelink cell demo --tool 2 --station s1 --record runs/cell.gif
+    """
+    from edge.cell.demo import fetch_and_return, format_result
+
+    cfg = _controller_config(config, {"robot.gui": gui, "robot.joint_speed_limit_rad_s": speed})
+    typer.echo(format_result(fetch_and_return(cfg.robot, tool, station, record)))
+
+
+@cell_app.command("replay")
+def cell_replay(
+    inputs: Path = typer.Argument(..., help="JSON lines: GestureEvent, keyboard CobotCommand or alive records"),
+    latency_ms: float = typer.Option(0.0, "--latency-ms", help="publication to controller delay to assume, ms"),
+    config: Optional[Path] = _CONTROLLER_CONFIG,
+    action_log: Optional[Path] = _ACTION_LOG,
+    record: Optional[Path] = _RECORD,
+) -> None:
+    """Replay logged operator inputs through the controller and the simulated cell on simulated time
+    (deterministic: the same inputs give the same action log).
+
+    Example: gesturelink cell replay runs/gestures.jsonl --action-log runs/actions.jsonl --record runs/replay.gif
+    """
+    from edge.controller.replay import read_inputs, run as replay_run
+
+    cfg = _controller_config(config, {})
+    records = replay_run(cfg, read_inputs(inputs, round(latency_ms * 1000)), action_log, record)
+    for rec in records:
+        if rec["kind"] in ("command", "event"):
+            what = rec.get("action") or rec.get("event")
+            typer.echo(f"{rec['t_us']:>20} {rec['kind']:<8} {what:<9} {rec.get('reason') or ''}")
+
+
+@app.command()
+def keyboard(
+    cell: Optional[str] = _CELL,
+    station: Optional[str] = typer.Option(None, "--station", help="the station this keyboard stands at"),
+    cobot: Optional[str] = _COBOT,
+    script: Optional[Path] = typer.Option(None, "--script", help="timed keys, '<seconds> <key>' per line"),
+    mode: Optional[str] = _MODE,
+    connect: Optional[list[str]] = _CONNECT,
+    listen: Optional[list[str]] = _LISTEN,
+    zenoh_config: Optional[Path] = _ZENOH_CONFIG,
+    linger: Optional[float] = typer.Option(None, "--linger", help="s to stay up after the last key (the station's "
+                                                                  "liveliness goes with the keyboard)"),
+    config: Optional[Path] = typer.Option(None, "--config", help="TOML config file (its [keyboard] table)"),
+) -> None:
+    """The baseline input: keys 1-4 select a tool, g fetch, e return, d cancel, x hold, o resume (from stdin, a
+    line at a time, or --script); each command goes to the controller on gesturelink/<cell>/<station>/keys.
+
+    Example: gesturelink keyboard --cell cell1 --station s1 --connect tcp/127.0.0.1:7447 --script runs/keys.txt
+    --linger 20
+    """
+    from edge.config import load
+    from edge.controller import keyboard as kb
+
+    cfg = load(kb.KeyboardConfig, config, {"cell": cell, "station": station, "cobot": cobot, "linger_s": linger,
+                                           **_zenoh_flags(mode, connect, listen, zenoh_config)}, section="keyboard")
+    _interrupt_on_stop()
+    sent = kb.run(cfg, kb.keys_from(script), echo=typer.echo)
+    typer.echo(f"{sent} commands sent")
+
+
+@app.command()
+def kpi(
+    detection_delay: float = typer.Option(0.5, "--detection-delay", help="recognizer's detection delay, s"),
+    delay_from: str = typer.Option("end", "--delay-from", help="the delay counts from the gesture's end | onset"),
+    static_hold: Optional[float] = typer.Option(None, "--static-hold", help="s a static sign is held (default: "
+                                                                             "its SHREC'21 median)"),
+    reach: float = typer.Option(0.40, "--reach", help="KLM H: hands to the keyboard, s"),
+    keystroke: float = typer.Option(0.28, "--keystroke", help="KLM K: one keystroke, s"),
+    mental: float = typer.Option(0.0, "--mental", help="mental preparation added to both modes, s"),
+    config: Optional[Path] = _CONTROLLER_CONFIG,
+    json_out: Optional[Path] = typer.Option(None, "--json", help="also write the table and its config here"),
+) -> None:
+    """Task KPIs of gesture versus keyboard input on one scripted scenario in the simulated cell: time from the
+    operator's intent to the command accepted, the cobot acting, and the goal (tool delivered, returned, held).
+
+    Example: gesturelink kpi --detection-delay 0.5 --json runs/kpi.json
+    """
+    from edge.config import load
+    from edge.controller import kpi as kpi_mod
+
+    cfg = load(kpi_mod.KpiConfig, None, {
+        "detection_delay_s": detection_delay, "delay_from": delay_from, "static_hold_s": static_hold,
+        "reach_s": reach, "keystroke_s": keystroke, "mental_s": mental,
+        "controller": _controller_config(config, {}).model_dump()})
+    typer.echo(kpi_mod.format_table(kpi_mod.run(cfg, json_out)))
 
 
 def _choice(enum_cls, value: str, flag: str):

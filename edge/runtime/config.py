@@ -1,0 +1,104 @@
+"""The runtime's configuration: one model for `gesturelink run`, read from a TOML file's [runtime] table and
+overridden by flags. Everything about the model itself (window, stride, frame rate, classes, thresholds) comes from
+the model file's metadata and is deliberately not configurable here.
+
+    [runtime]
+    cell = "c1"
+    station = "s1"
+    model = "models/gesture.int8.onnx"
+    [runtime.source]
+    type = "leap"          # leap | replay | synthetic
+    hand = "right"
+    [runtime.zenoh]
+    mode = "client"
+    connect = ["tcp/10.0.0.2:7447"]
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, TypeVar
+
+from pydantic import Field, ValidationError, field_validator
+
+from edge import wire
+from edge.bus import ZenohConfig
+from edge.config import Config, merge, read_toml
+from edge.errors import InputError
+from edge.model import OrtConfig
+from edge.runtime.publish import PublishConfig
+from edge.runtime.resample import ResampleConfig
+from edge.runtime.source import SourceConfig
+
+SECTION = "runtime"
+DEFAULT_MODEL = Path(__file__).resolve().parents[2] / "models" / "gesture.int8.onnx"  # the shipped model
+C = TypeVar("C", bound=Config)
+
+
+class RuntimeConfig(Config):
+    cell: wire.Id
+    station: wire.Id
+    model: Path = Field(DEFAULT_MODEL, description="the ONNX model; its metadata is the recognizer's whole contract")
+    source: SourceConfig
+    inference: OrtConfig = OrtConfig()  # threads for ONNX Runtime: see edge.model.OrtConfig for why 1
+    resample: ResampleConfig = ResampleConfig()
+    publish: PublishConfig = PublishConfig()
+    zenoh: ZenohConfig = ZenohConfig()
+
+    @field_validator("station")
+    @classmethod
+    def _not_cobot(cls, v: str) -> str:
+        if v == "cobot":
+            raise ValueError("'cobot' is reserved for gesturelink/<cell>/cobot/...")
+        return v
+
+
+def load_config(path: str | Path | None, overrides: dict[str, Any]) -> RuntimeConfig:
+    """RuntimeConfig from the [runtime] table of `path` (optional) and dotted flag overrides."""
+    data = _file_data(path, overrides)
+    return _validate(RuntimeConfig, merge(data, overrides), path)
+
+
+class _SourceOnly(Config):
+    source: SourceConfig
+
+
+def load_source_config(path: str | Path | None, overrides: dict[str, Any]):
+    """Just the source, from the same [runtime.source] table and `source.*` flags (for `gesturelink record`)."""
+    data = {k: v for k, v in _file_data(path, overrides).items() if k == "source"}
+    overrides = {k: v for k, v in overrides.items() if k.startswith("source.")}
+    return _validate(_SourceOnly, merge(data, overrides), path).source
+
+
+def _file_data(path: str | Path | None, overrides: dict[str, Any]) -> dict[str, Any]:
+    """The file's [runtime] table. A `source.type` flag naming another backend than the file drops the file's whole
+    source table: its fields belong to the other backend and would be rejected as unknown."""
+    data = read_toml(path, SECTION) if path is not None else {}
+    flag_type = overrides.get("source.type")
+    file_source = data.get("source") if isinstance(data.get("source"), dict) else {}
+    if flag_type is not None and file_source.get("type", flag_type) != flag_type:
+        data = {k: v for k, v in data.items() if k != "source"}
+    return data
+
+
+def _validate(cls: type[C], data: dict[str, Any], path: str | Path | None) -> C:
+    try:
+        return cls.model_validate(data)
+    except ValidationError as e:
+        err = e.errors()[0]
+        where = ".".join(str(p) for p in err["loc"]) or "config"
+        raise InputError(path or "flags", err["msg"], field=f"{SECTION}.{where}" if path else where) from None
+
+
+def source_flags(source: str | None, input: Path | None, speed: float | None, hand: str | None,
+                 seed: int | None) -> dict[str, Any]:
+    """The CLI's source flags as dotted overrides (None: not given, the file or the default decides)."""
+    return {"source.type": source, "source.input": str(input) if input else None, "source.speed": speed,
+            "source.hand": hand, "source.seed": seed}
+
+
+def zenoh_flags(mode: str | None, connect: list[str] | None, listen: list[str] | None,
+                zenoh_config: Path | None) -> dict[str, Any]:
+    """The shared transport flags (as in zenoh-python's examples) as dotted overrides."""
+    return {"zenoh.mode": mode, "zenoh.connect": connect or None, "zenoh.listen": listen or None,
+            "zenoh.config_file": str(zenoh_config) if zenoh_config else None}

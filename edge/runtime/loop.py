@@ -1,0 +1,216 @@
+"""The live loop: source -> resample to the model's rate -> recognizer (ring, features, ONNX Runtime, the shared
+decoder) -> Zenoh. One thread does all of it, in order, so a frame's fate never depends on thread scheduling; Zenoh's
+own threads only ever copy bytes.
+
+    cfg = load_config("deploy/edge-s1.toml", {"source.type": "replay", "source.input": "data/.../1.txt"})
+    result = run(cfg)          # returns when the source ends or on Ctrl-C, after undeclaring everything
+
+Every stage is timed (read, resample, window, infer, decode, publish; plus `lag`, from a frame's arrival to the
+end of its processing) and the p50/p95/p99 are logged on exit, Ctrl-C included.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from edge import vocabulary, wire
+from edge.decoder import DecoderEvent
+from edge.errors import InputError
+from edge.model import OnnxModel
+from edge.recognizer import Recognizer
+from edge.runtime.base import Sample, Source
+from edge.runtime.config import RuntimeConfig
+from edge.runtime.publish import StationBus
+from edge.runtime.resample import Frame, Reset, Resampler
+from edge.runtime.source import open_source
+from edge.timing import StageTimer
+
+log = logging.getLogger(__name__)
+
+KEEP_EVENTS = 10_000  # events kept in the result (a run of weeks publishes more; they are all on the bus anyway)
+# The status reply's percentiles cover each stage's most recent samples: ~1 ms to compute, where the timer's whole
+# history (up to 100 k per stage) takes ~80 ms, a stall the loop would feel once a second.
+STATUS_RECENT = 2048
+
+
+@dataclass
+class RunResult:
+    model_id: str
+    model_sha256: str
+    counters: dict[str, int]
+    latency_ms: dict[str, dict[str, float]]
+    wall_s: float
+    interrupted: bool = False
+    events: list[wire.GestureEvent] = field(default_factory=list)
+
+    def summary(self) -> str:
+        c = self.counters
+        rate = c["samples"] / self.wall_s if self.wall_s > 0 else 0.0
+        return (f"{c['samples']} sensor frames ({rate:.1f}/s), {c['frames']} model frames, {c['windows']} windows, "
+                f"{c['events']} gestures, {c['resets']} resets, {c['drops']} dropped, in {self.wall_s:.1f} s")
+
+
+def load_model(cfg: RuntimeConfig) -> OnnxModel:
+    """The model named by the config; a missing or foreign file is one line naming it."""
+    if not cfg.model.is_file():
+        raise InputError(cfg.model, "model file not found (set --model, or `model` in the config file)")
+    return OnnxModel(cfg.model, cfg.inference)
+
+
+def run(cfg: RuntimeConfig, stop: threading.Event | None = None, model: OnnxModel | None = None,
+        source: Source | None = None) -> RunResult:
+    """Recognize live until the source ends, `stop` is set, or Ctrl-C; everything declared is undeclared on return."""
+    model = model or load_model(cfg)
+    source = source or open_source(cfg.source)
+    with source, StationBus(cfg.zenoh, cfg.cell, cfg.station, cfg.publish) as station:
+        station.wait_for_subscriber()
+        return Loop(cfg, model, source, station).run(stop or threading.Event())
+
+
+class Loop:
+    def __init__(self, cfg: RuntimeConfig, model: OnnxModel, source: Source, station: StationBus):
+        self.cfg, self.model, self.source, self.station = cfg, model, source, station
+        self.contract = model.contract
+        self.timer = StageTimer()
+        self.recognizer = Recognizer(model, timer=self.timer)  # times window / infer / decode into our timer
+        self.resampler = Resampler(self.contract.frame_rate_hz, cfg.resample)
+        self.counters = {"samples": 0, "frames": 0, "windows": 0, "events": 0, "resets": 0, "drops": 0}
+        self.events: list[wire.GestureEvent] = []
+        self.seq = 0  # per station, from 0 at every start; the liveliness token tells a controller we restarted
+        self.started = time.monotonic()
+        self._status_at = 0.0
+
+    def run(self, stop: threading.Event) -> RunResult:
+        interrupted = False
+        try:
+            log.info("Recognizing for %s/%s: model %s at %.0f Hz (window %d, stride %d), source %s",
+                     self.cfg.cell, self.cfg.station, self.contract.model_id, self.contract.frame_rate_hz,
+                     self.contract.window, self.contract.stride, self.source.describe())
+            self.refresh_status()  # the queryable answers from the start, not from the first frame
+            for sample in self._timed_samples(stop):
+                self.step(sample)
+            self._emit(self.recognizer.finish(), None)  # the stream ended: close an open gesture
+        except KeyboardInterrupt:
+            interrupted = True
+            log.info("Interrupted: shutting down")
+        finally:
+            result = self.result(interrupted)
+            log.info("Stopped: %s\n%s", result.summary(), self.timer.format())
+        return result
+
+    def _timed_samples(self, stop: threading.Event) -> Iterator[Sample]:
+        """The source's samples, timing `read` as the work of producing one, not the wait for the sensor."""
+        it = iter(self.source.samples())
+        while not stop.is_set():
+            before = time.monotonic()
+            sample = next(it, None)
+            if sample is None:
+                return
+            self.timer.add("read", max(0.0, time.monotonic() - max(before, sample.arrival_s)))
+            yield sample
+
+    def step(self, sample: Sample) -> None:
+        """One sensor frame: resample, recognize every model frame it completes, publish what that decides."""
+        self.counters["samples"] += 1
+        with self.timer.section("resample"):
+            items = self.resampler.push(sample)
+        for item in items:
+            if isinstance(item, Reset):
+                self._reset(item)
+            else:
+                self._frame(item)
+        self.timer.add("lag", max(0.0, time.monotonic() - sample.arrival_s))
+        if time.monotonic() - self._status_at >= self.cfg.publish.status_every_s:
+            self.refresh_status()
+
+    def _frame(self, frame: Frame) -> None:
+        self.counters["frames"] += 1
+        windows = self.recognizer.windows
+        events = self.recognizer.push(frame.joints, frame.index + 1)  # the recognizer counts frames from 1
+        if self.recognizer.windows != windows:
+            self.counters["windows"] += 1
+            if self.cfg.publish.scores:
+                with self.timer.section("publish"):
+                    self.station.publish_scores(self._scores(frame))
+        self._emit(events, frame)
+
+    def _reset(self, r: Reset) -> None:
+        self.counters["resets"] += 1
+        closed = self.recognizer.reset()
+        shut = ", ".join(f"{e.label} (onset frame {e.onset_frame})" for e in closed) or "no open gesture"
+        log.info("Reset at t=%d us: %s (%s); window cleared, closed %s", r.time_us, r.reason, r.detail, shut)
+        self._emit(closed, None)
+
+    def _emit(self, events: list[DecoderEvent], frame: Frame | None) -> None:
+        """Publish each onset (the moment the operator's gesture is reported); offsets only close it locally."""
+        for ev in events:
+            if ev.kind != "onset":
+                log.debug("Gesture %s ended at frame %s", ev.label, ev.end_frame)
+                continue
+            with self.timer.section("publish"):
+                msg = self._gesture(ev)
+                self.station.publish_gesture(msg)
+            self.seq += 1
+            self.counters["events"] += 1
+            if len(self.events) < KEEP_EVENTS:
+                self.events.append(msg)
+            log.info("Published %s #%d on '%s': score %.3f >= threshold %.3f, onset frame %d, reported at %d",
+                     msg.label, msg.seq, self.station.keys["gesture"], msg.score, msg.threshold, msg.onset_frame,
+                     msg.detection_frame)
+
+    def _time_us(self, frame_1based: int) -> int:
+        return max(0, int(round(self.resampler.time_of(frame_1based - 1))))
+
+    def _gesture(self, ev: DecoderEvent) -> wire.GestureEvent:
+        return wire.GestureEvent(
+            seq=self.seq, cell=self.cfg.cell, station=self.cfg.station, label=ev.label,
+            category=vocabulary.category(ev.label).value, score=_prob(ev.score), threshold=_prob(ev.threshold),
+            onset_frame=ev.onset_frame, onset_time_us=self._time_us(ev.onset_frame),
+            detection_frame=ev.reported_frame, detection_time_us=self._time_us(ev.reported_frame),
+            published_time_us=time.time_ns() // 1000, model_id=self.contract.model_id,
+            model_sha256=self.model.sha256,
+        )
+
+    def _scores(self, frame: Frame) -> wire.WindowScores:
+        probs = np.clip(np.asarray(self.recognizer.last_probs, dtype=np.float64), 0.0, 1.0)
+        return wire.WindowScores(
+            cell=self.cfg.cell, station=self.cfg.station, window=self.recognizer.windows - 1,
+            end_frame=frame.index + 1, end_time_us=max(0, int(round(frame.time_us))), probabilities=probs.tolist(),
+        )
+
+    def refresh_status(self) -> None:
+        """Prepare the reply the status queryable hands out (its callback only copies it)."""
+        self._status_at = time.monotonic()
+        self.station.set_status(wire.StatusReply(
+            component="edge", cell=self.cfg.cell, id=self.cfg.station, uptime_s=self._status_at - self.started,
+            model_id=self.contract.model_id, model_sha256=self.model.sha256, counters=self._counters(),
+            latency_ms=recent_ms(self.timer, STATUS_RECENT),
+        ))
+
+    def _counters(self) -> dict[str, int]:
+        self.counters["drops"] = self.source.drops + self.resampler.dropped
+        return dict(self.counters)
+
+    def result(self, interrupted: bool) -> RunResult:
+        return RunResult(self.contract.model_id, self.model.sha256, self._counters(), self.timer.summary_ms(),
+                         time.monotonic() - self.started, interrupted, list(self.events))
+
+
+def recent_ms(timer: StageTimer, last: int) -> dict[str, dict[str, float]]:
+    """p50/p95/p99 (ms) of each stage's `last` durations."""
+    out = {}
+    for stage, durations in timer.samples.items():
+        if durations:
+            p = np.percentile(np.asarray(durations[-last:]) * 1e3, (50, 95, 99))
+            out[stage] = {"p50": float(p[0]), "p95": float(p[1]), "p99": float(p[2])}
+    return out
+
+
+def _prob(p: float) -> float:
+    return min(1.0, max(0.0, float(p)))

@@ -1,0 +1,46 @@
+"""The loop end to end, in process: a lost hand resets the window and the open gesture, and what follows is
+recognized exactly as a fresh stream would be; the benchmark returns its figures (never asserted on: timings vary)."""
+
+import numpy as np
+
+from edge import shrec
+from edge.detect import detect_sequence
+from edge.model import OnnxModel
+from edge.runtime import bench, recording
+from edge.runtime.base import Sample
+from edge.runtime.config import load_config
+from edge.runtime.loop import run
+from tests.edge.netutil import endpoint
+
+
+def test_a_lost_hand_resets_and_each_segment_decodes_like_a_fresh_stream(tmp_path, tiny_model, sequence):
+    frames = shrec.read_sequence(sequence / "sequences" / "1.txt")[:400]
+    path = tmp_path / "lost.jsonl"
+    with recording.RecordingWriter(path, recording.make_header({"type": "test"}, 50.0)) as w:
+        for i in range(420):  # frames 0-199 tracked, 200-219 no hand, 220-419 tracked again
+            joints = None if 200 <= i < 220 else frames[i if i < 200 else i - 20]
+            w.write(Sample(i * 20_000, joints, 0.0))
+    cfg = load_config(None, {"cell": "c1", "station": "s1", "model": str(tiny_model), "source.type": "replay",
+                             "source.input": str(path), "source.speed": 0, "zenoh.listen": [endpoint()]})
+    result = run(cfg)
+    assert result.counters["resets"] == 1 and result.counters["samples"] == 420
+    assert result.counters["frames"] == 400  # no frame is invented while the hand is away
+
+    model = OnnxModel(tiny_model)
+    first = detect_sequence(model, frames[:200])
+    second = detect_sequence(model, frames[200:400])
+    expected = [(g.label, g.start, g.reported_frame) for g in first]
+    expected += [(g.label, g.start + 220, g.reported_frame + 220) for g in second]  # frame numbers are sensor time
+    live = [(e.label, e.onset_frame, e.detection_frame) for e in result.events]
+    assert sorted(live) == sorted(expected) and live
+
+
+def test_benchmark_returns_its_figures(tiny_model):
+    figures = bench.run(tiny_model, duration_s=1.0, sensor_hz=120.0)
+    assert figures["sensor_hz"] == 120.0 and figures["model"]["frame_rate_hz"] == 50.0
+    assert {"achieved_sensor_fps", "achieved_model_fps", "lag_ms", "stages_ms", "keeps_up", "cpu_fraction"} <= set(
+        figures)
+    assert {"read", "window", "infer", "decode", "publish"} <= set(figures["stages_ms"])
+    assert set(figures["lag_ms"]) == {"p50", "p95", "p99"}
+    assert figures["counters"]["samples"] >= 100  # ~1 s at 120 fps (the count, not the timing)
+    assert isinstance(figures["keeps_up"], bool) and np.isfinite(figures["achieved_sensor_fps"])
