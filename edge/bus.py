@@ -45,7 +45,9 @@ def zenoh_config(cfg: ZenohConfig) -> zenoh.Config:
     else:
         conf = zenoh.Config()
     try:
-        conf.insert_json5("mode", json.dumps(cfg.mode))
+        # A config file's own mode stands unless the mode was given explicitly (flag or TOML).
+        if cfg.config_file is None or "mode" in cfg.model_fields_set:
+            conf.insert_json5("mode", json.dumps(cfg.mode))
         conf.insert_json5("scouting/multicast/enabled", json.dumps(cfg.multicast_scouting))
         if cfg.connect:
             conf.insert_json5("connect/endpoints", json.dumps(cfg.connect))

@@ -70,3 +70,11 @@ def test_config_flags_reach_zenoh():
     assert json.loads(conf.get_json("mode")) == "client"
     assert json.loads(conf.get_json("scouting/multicast/enabled")) is False
     assert isinstance(conf, zenoh.Config)
+
+
+def test_a_config_files_mode_stands_unless_given_explicitly(tmp_path):
+    (tmp_path / "z.json5").write_text('{ mode: "client", connect: { endpoints: ["tcp/127.0.0.1:1"] } }')
+    conf = bus.zenoh_config(bus.ZenohConfig(config_file=tmp_path / "z.json5"))
+    assert json.loads(conf.get_json("mode")) == "client"
+    conf = bus.zenoh_config(bus.ZenohConfig(config_file=tmp_path / "z.json5", mode="peer"))
+    assert json.loads(conf.get_json("mode")) == "peer"
