@@ -115,3 +115,18 @@ def query_json(session: zenoh.Session, key: str, timeout_s: float = 2.0) -> list
         except ValueError:
             log.warning("non-JSON reply on %s", key)
     return out
+
+
+def serve_router(cfg: ZenohConfig, stop: threading.Event | None = None) -> None:
+    """Run a Zenoh router in this process until `stop` is set or Ctrl-C: the router for tests and demos (on a plant
+    it is zenohd with deploy/zenoh/router.json5)."""
+    cfg = cfg.model_copy(update={"mode": "router"})
+    stop = stop or threading.Event()
+    with open_session(cfg):
+        log.info("Router up on %s", cfg.listen)
+        try:
+            while not stop.wait(0.2):
+                pass
+        except KeyboardInterrupt:
+            pass
+    log.info("Router closed")

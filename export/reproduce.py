@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import multiprocessing as mp
 from pathlib import Path
 
 from export import card
@@ -16,13 +17,19 @@ from export.train import TrainConfig, train
 log = logging.getLogger("export.reproduce")
 
 
+def _train_quiet(cfg: TrainConfig) -> None:
+    logging.basicConfig(level=logging.INFO, format=f"%(asctime)s fold{cfg.fold}: %(message)s", datefmt="%H:%M:%S")
+    train(cfg)
+
+
 def reproduce(data: Path, out: Path, runs: Path, epochs: int = 16) -> dict:
-    cv_runs = []
-    for fold in (0, 1):
-        run = runs / f"fold{fold}"
-        log.info("training cross-validation run %d -> %s", fold, run)
-        train(TrainConfig(data=str(data), out=str(run), fold=fold, epochs=epochs))
-        cv_runs.append(run)
+    # The two CV runs train side by side, one thread each: on 2 cores that beats two threads one after the other,
+    # and it does not collapse when something else takes a core (two-thread torch stalls at its barriers).
+    cv = [TrainConfig(data=str(data), out=str(runs / f"fold{k}"), fold=k, epochs=epochs, threads=1) for k in (0, 1)]
+    log.info("training cross-validation runs %s side by side", [c.out for c in cv])
+    with mp.get_context("spawn").Pool(2) as pool:
+        pool.map(_train_quiet, cv)
+    cv_runs = [Path(c.out) for c in cv]
     final = runs / "all"
     log.info("training the shipped model on every sequence -> %s", final)
     train(TrainConfig(data=str(data), out=str(final), fold=-1, epochs=epochs))

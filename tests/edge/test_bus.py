@@ -78,3 +78,26 @@ def test_a_config_files_mode_stands_unless_given_explicitly(tmp_path):
     assert json.loads(conf.get_json("mode")) == "client"
     conf = bus.zenoh_config(bus.ZenohConfig(config_file=tmp_path / "z.json5", mode="peer"))
     assert json.loads(conf.get_json("mode")) == "peer"
+
+
+def test_two_clients_talk_through_a_router_in_this_process():
+    import threading
+
+    ep = endpoint()
+    stop = threading.Event()
+    t = threading.Thread(target=bus.serve_router, args=(bus.ZenohConfig(listen=[ep]), stop), daemon=True)
+    t.start()
+    time.sleep(0.5)
+    try:
+        with bus.open_session(bus.ZenohConfig(mode="client", connect=[ep])) as a, \
+             bus.open_session(bus.ZenohConfig(mode="client", connect=[ep])) as b:
+            inbox = bus.BoundedInbox()
+            b.declare_subscriber("gesturelink/**", inbox)
+            time.sleep(0.3)
+            a.put("gesturelink/c1/s1/gesture", b"x")
+            item = inbox.get(timeout=3)
+            assert item is not None and item[1] == b"x"
+    finally:
+        stop.set()
+        t.join(5)
+    assert not t.is_alive()
