@@ -30,6 +30,7 @@ log = logging.getLogger("export.train")
 @dataclass
 class TrainConfig:
     data: str = "data/training_set"
+    val_data: str = ""  # validate on this folder's split instead of `data`'s (then every `data` sequence trains)
     out: str = "runs/train"
     folds: int = 4  # validation = sequences with id % folds == fold
     fold: int = 0  # -1: train on every sequence (the shipped model), with a fixed epoch count
@@ -101,12 +102,15 @@ def train(cfg: TrainConfig) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     seqs = dataset.load(cfg.data)
     ids = [s.id for s in seqs]
-    if cfg.fold >= 0:
-        train_ids, val_ids = dataset.split(ids, cfg.folds, cfg.fold)
+    if cfg.val_data:  # e.g. train on synthetic streams, validate on the real split
+        train_ids = ids
+        real = dataset.load(cfg.val_data)
+        _, val_ids = dataset.split([s.id for s in real], cfg.folds, cfg.fold)
+        train_seqs, val_seqs = seqs, [s for s in real if s.id in set(val_ids)]
     else:
-        train_ids, val_ids = ids, []
-    train_seqs = [s for s in seqs if s.id in set(train_ids)]
-    val_seqs = [s for s in seqs if s.id in set(val_ids)]
+        train_ids, val_ids = dataset.split(ids, cfg.folds, cfg.fold) if cfg.fold >= 0 else (ids, [])
+        train_seqs = [s for s in seqs if s.id in set(train_ids)]
+        val_seqs = [s for s in seqs if s.id in set(val_ids)]
     net = GestureNet(cfg.model)
     params = sum(p.numel() for p in net.parameters())
     log.info("model: %d parameters, %.1f M multiply-adds per window", params, count_macs(cfg.model) / 1e6)
