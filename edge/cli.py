@@ -129,6 +129,52 @@ def benchmark(out: Path = typer.Option(Path("runs/benchmark.json"), help="where 
 
 
 @app.command()
+def router(
+    listen: list[str] = typer.Option(["tcp/127.0.0.1:7447"], "--listen", help="endpoint(s) to listen on"),
+    zenoh_config: Optional[Path] = typer.Option(None, "--zenoh-config", help="a Zenoh JSON5 config file"),
+) -> None:
+    """Run a Zenoh router in this process (for demos and tests; on a plant, zenohd with deploy/zenoh/router.json5).
+
+    Example: gesturelink router --listen tcp/127.0.0.1:7447
+    """
+    from edge import bus
+
+    _interrupt_on_stop()
+    bus.serve_router(bus.ZenohConfig(mode="router", listen=listen, config_file=zenoh_config))
+
+
+@app.command()
+def synth(
+    out: Optional[Path] = typer.Option(None, "--out", help="write a SHREC'21-format folder here"),
+    sequences: int = typer.Option(20, "--sequences", help="how many sequences to write (ids 1..N)"),
+    seed: int = typer.Option(0, "--seed", help="fixes every frame: the same seed writes the same bytes"),
+    preview: Optional[Path] = typer.Option(None, "--preview", help="draw real vs synthetic, per class, to this PNG"),
+    data: Optional[Path] = typer.Option(None, "--data", help="SHREC'21 training folder for --preview "
+                                        "(default: $GESTURELINK_DATA or ./data)"),  # fmt: skip
+    config: Optional[Path] = typer.Option(None, "--config", help="TOML file whose synth table is a SynthConfig"),
+    force: bool = typer.Option(False, "--force", help="replace the sequences already in --out"),
+) -> None:
+    """Synthetic Leap hands performing the 17 gestures, as SHREC'21 files (and a realism picture).
+
+    Example: gesturelink synth --out runs/synth --sequences 200 --seed 0
+    Example: gesturelink synth --preview docs/synth-preview.png --data data/training_set
+    """
+    from edge.config import load
+    from edge.synth import SynthConfig, dataset
+    from edge.synth import preview as preview_mod
+
+    if out is None and preview is None:
+        raise GesturelinkError("synth: give --out DIR (a data set) or --preview OUT.png (a picture), or both")
+    if preview is not None and preview.suffix.lower() != ".png":
+        raise GesturelinkError(f"--preview {preview}: the picture is a PNG; name it *.png")
+    cfg = load(SynthConfig, config, section="synth")
+    if out is not None:
+        typer.echo(str(dataset.write_dataset(out, sequences, seed, cfg, force=force)))
+    if preview is not None:
+        typer.echo(f"wrote {preview_mod.preview(preview, data, seed, cfg)}")
+
+
+@app.command()
 def demo(out: Path = typer.Option(Path("runs/demo"), help="folder for the demo's outputs")) -> None:
     """Run the whole pipeline on the embedded defaults (what `make demo` runs).
 
@@ -282,6 +328,7 @@ def cell_demo(
     tool: int = typer.Option(2, "--tool", min=1, max=4, help="tool 1-4"),
     station: str = typer.Option("s1", "--station", help="station whose hand-over zone it goes to"),
     speed: Optional[float] = typer.Option(None, "--joint-speed", help="joint speed limit, rad/s"),
+    tool_speed: Optional[float] = typer.Option(None, "--tool-speed", help="tool (grasp point) speed limit, m/s"),
     config: Optional[Path] = _CONTROLLER_CONFIG,
     record: Optional[Path] = _RECORD,
     gui: Optional[bool] = _GUI,
@@ -292,7 +339,8 @@ def cell_demo(
     """
     from edge.cell.demo import fetch_and_return, format_result
 
-    cfg = _controller_config(config, {"robot.gui": gui, "robot.joint_speed_limit_rad_s": speed})
+    cfg = _controller_config(config, {"robot.gui": gui, "robot.joint_speed_limit_rad_s": speed,
+                                      "robot.tool_speed_limit_m_s": tool_speed})
     typer.echo(format_result(fetch_and_return(cfg.robot, tool, station, record)))
 
 
@@ -300,6 +348,7 @@ def cell_demo(
 def cell_replay(
     inputs: Path = typer.Argument(..., help="JSON lines: GestureEvent, keyboard CobotCommand or alive records"),
     latency_ms: float = typer.Option(0.0, "--latency-ms", help="publication to controller delay to assume, ms"),
+    max_s: float = typer.Option(300.0, "--max-s", help="stop after this much simulated time (a hold never resumed)"),
     config: Optional[Path] = _CONTROLLER_CONFIG,
     action_log: Optional[Path] = _ACTION_LOG,
     record: Optional[Path] = _RECORD,
@@ -312,7 +361,7 @@ def cell_replay(
     from edge.controller.replay import read_inputs, run as replay_run
 
     cfg = _controller_config(config, {})
-    records = replay_run(cfg, read_inputs(inputs, round(latency_ms * 1000)), action_log, record)
+    records = replay_run(cfg, read_inputs(inputs, round(latency_ms * 1000)), action_log, record, max_s)
     for rec in records:
         if rec["kind"] in ("command", "event"):
             what = rec.get("action") or rec.get("event")

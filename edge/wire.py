@@ -6,6 +6,7 @@ Keys:
     gesturelink/<cell>/<station>/scores           WindowScores, optional, one per window
     gesturelink/<cell>/<station>/alive            liveliness token of the station's edge runtime
     gesturelink/<cell>/<station>/status           queryable, answers StatusReply
+    gesturelink/<cell>/<station>/keys             CobotCommand with origin "keyboard" (the baseline input)
     gesturelink/<cell>/cobot/<id>/command         CobotCommand
     gesturelink/<cell>/cobot/<id>/state          CobotState
     gesturelink/<cell>/cobot/<id>/event           CobotEvent
@@ -170,11 +171,11 @@ def check_station(value: str) -> str:
     return check_id(value, "station")
 
 
-def station_key(cell: str, station: str, topic: Literal["gesture", "scores", "alive", "status"]) -> str:
+def station_key(cell: str, station: str, topic: Literal["gesture", "scores", "alive", "status", "keys"]) -> str:
     return f"{ROOT}/{check_id(cell, 'cell')}/{check_station(station)}/{topic}"
 
 
-def stations_key(cell: str, topic: Literal["gesture", "scores", "alive", "status"], station: str = "*") -> str:
+def stations_key(cell: str, topic: Literal["gesture", "scores", "alive", "status", "keys"], station: str = "*") -> str:
     """Subscription key over one or all (`*`) stations of a cell."""
     chunk = station if station == "*" else check_station(station)
     return f"{ROOT}/{check_id(cell, 'cell')}/{chunk}/{topic}"

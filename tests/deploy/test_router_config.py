@@ -63,8 +63,10 @@ def test_roles_get_only_their_keys(tmp_path):
             assert len(_received(ctrl, "gesturelink/c1/*/gesture", edge, "gesturelink/c1/s1/gesture")) == 5
             # but an edge box cannot command the cobot
             assert _received(ctrl, "gesturelink/c1/cobot/**", edge, "gesturelink/c1/cobot/panda/command") == []
-            # while the keyboard, the paper's baseline input, may
-            assert len(_received(ctrl, "gesturelink/c1/cobot/**", kb, "gesturelink/c1/cobot/panda/command")) == 5
+            # the keyboard, the paper's baseline input, sends its commands on its station's keys topic
+            assert len(_received(ctrl, "gesturelink/c1/*/keys", kb, "gesturelink/c1/s1/keys")) == 5
+            # but cannot drive the cobot directly
+            assert _received(ctrl, "gesturelink/c1/cobot/**", kb, "gesturelink/c1/cobot/panda/command") == []
             # and a keyboard cannot forge gesture events
             assert _received(ctrl, "gesturelink/c1/*/gesture", kb, "gesturelink/c1/s1/gesture") == []
 

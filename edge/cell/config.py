@@ -1,0 +1,74 @@
+"""The simulated cell's configuration: one pydantic model, loaded from TOML (`[robot]`) and CLI flags.
+
+The robot is a discriminated union on `type`; `sim` is the only member today. A driver for a real arm adds its own
+model with another `type` literal beside this one, and `ControllerConfig.robot` becomes the union of both.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field, field_validator
+
+from edge import wire
+from edge.config import Config
+from edge.errors import GesturelinkError
+
+# Franka Panda's documented joint speed limit for joints 1-4 (the slowest); the URDF carries the same number.
+PANDA_MAX_JOINT_SPEED_RAD_S = 2.175
+
+
+class RecordConfig(Config):
+    width: int = Field(320, ge=64, le=1280, description="GIF frame width, pixels")
+    height: int = Field(240, ge=48, le=960, description="GIF frame height, pixels")
+    every_n_steps: int = Field(24, ge=1, description="capture one frame every N physics steps (24 at 240 Hz: 10 fps)")
+
+
+class SimCellConfig(Config):
+    """The pybullet cell: a Franka Panda on a bench, a four-tool rack and the operators' hand-over zones."""
+
+    type: Literal["sim"] = "sim"
+    gui: bool = Field(False, description="open pybullet's GUI when a display exists; DIRECT (headless) otherwise")
+    time_step_s: float = Field(1 / 240, gt=0, le=0.01,
+                               description="fixed physics step, s; 240 Hz is pybullet's tuned default for contacts")
+    joint_speed_limit_rad_s: float = Field(
+        1.0, gt=0, le=PANDA_MAX_JOINT_SPEED_RAD_S,
+        description="fastest any arm joint may turn, rad/s; the interpolator never exceeds it. Capped at the "
+                    "Panda's 2.175 rad/s; lower keeps the arm slower than an operator can step back")
+    tool_speed_limit_m_s: float = Field(
+        0.25, gt=0, le=1.0,
+        description="fastest the grasp point (and the tool in it) may move, m/s. 0.25 m/s is ISO 10218-1's reduced "
+                    "speed for a robot working within reach of people; raise it only where nobody can be")
+    finger_speed_m_s: float = Field(0.05, gt=0, le=0.2, description="finger closing/opening speed, m/s (URDF max 0.2)")
+    grip_force_n: float = Field(20.0, gt=0, le=20.0, description="finger motor force, N (URDF effort limit 20 N)")
+    travel_height_m: float = Field(
+        0.30, ge=0.27, le=0.5,
+        description="height of the grasp point above the bench when travelling between rack and stations, m: a "
+                    "carried tool hangs up to 0.105 m below it and must pass over the tools standing in the rack "
+                    "(tops 0.16 m above the bench)")
+    slot_tolerance_m: float = Field(
+        0.015, gt=0, le=0.05, description="a tool within this distance (x-y) of its slot counts as in its slot, m")
+    settle_s: float = Field(0.25, ge=0, le=2.0,
+                            description="wait after the gripper opens so the released tool settles before the arm "
+                                        "moves away, s")
+    grasp_timeout_s: float = Field(2.0, gt=0, description="closing longer than this without contact fails the grasp, s")
+    stations: dict[str, tuple[float, float]] = Field(
+        default_factory=lambda: {"s1": (0.05, -0.28), "s2": (0.05, 0.04)},
+        description="operator station id -> hand-over zone centre on the bench (world x, y), m. A zone is 0.12 m "
+                    "square; tools are delivered to its centre and only there")
+    home_joints_rad: tuple[float, float, float, float, float, float, float] = Field(
+        (0.0, -0.6, 0.0, -2.4, 0.0, 1.8, 0.785),
+        description="the arm's home posture, rad (joints 1-7): gripper up and back, clear of the hand-over zones")
+    record: RecordConfig = RecordConfig()
+
+    @field_validator("stations")
+    @classmethod
+    def _station_ids(cls, v: dict[str, tuple[float, float]]) -> dict[str, tuple[float, float]]:
+        if not v:
+            raise ValueError("at least one station")
+        for sid in v:
+            try:
+                wire.check_station(sid)
+            except GesturelinkError as e:
+                raise ValueError(str(e)) from None
+        return v

@@ -1,0 +1,276 @@
+"""The command grammar: operator inputs per station in, CobotCommand and CobotEvent messages out. Pure and
+deterministic: no transport, no robot, no clock of its own (every call takes `now_us`).
+
+    ONE..FOUR select a tool; GRAB fetches it to the station that asked; EXPAND returns the tool at that station;
+    DENY cancels a pending selection; CROSS holds the cobot; OK resumes (the mapping is GrammarConfig's).
+
+Tasks (fetch, return, home) run one at a time: the next is issued when the cobot reports the running one done.
+Hold and resume bypass the queue. A hold is released only by the station that made it (whoever stops the arm is
+the one who knows it is safe again); a hold for a lost station, by an operator's resume once that station is back.
+Every refusal is a CobotEvent "rejected" whose reason says why.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections import Counter, deque
+from typing import Iterable
+
+from edge import wire
+from edge.controller.config import GrammarConfig
+from edge.controller.gate import Gate, Input, Selection
+
+log = logging.getLogger(__name__)
+
+Output = wire.CobotCommand | wire.CobotEvent
+LOST = "lost"  # hold reason: the station's liveliness token went away
+NO_STATION = "?"  # a keyboard command that names no station: refused by the gate, reported without one
+
+
+class Grammar:
+    def __init__(self, cfg: GrammarConfig, cell: str, cobot: str, stations: Iterable[str]):
+        self.cfg, self.cell, self.cobot = cfg, cell, cobot
+        self.gate = Gate(cfg, cell, set(stations))
+        self.selection: dict[str, Selection] = {}
+        self.queue: deque[wire.CobotCommand] = deque()
+        self.running: wire.CobotCommand | None = None
+        self.holds: dict[str, str] = {}  # station -> what holds it: the hold gesture's label, or LOST
+        self.alive: set[str] = set()
+        self.tool_at: dict[str, str] = {str(t): "slot" for t in range(1, 5)}
+        self.counters: Counter[str] = Counter()
+        self._seq = 0
+        self._out: list[Output] = []
+
+    # ---- inputs ----------------------------------------------------------------------------------------------------
+
+    def gesture(self, ev: wire.GestureEvent, now_us: int) -> list[Output]:
+        item = Input("gesture", ev.station, ev.seq, ev.label, ev.published_time_us)
+        if self._admit(ev.cell, item, now_us):
+            meaning = self.cfg.meaning(ev.label)
+            if meaning is None:
+                self._reject(item, now_us, f"{ev.label} is not in the grammar")
+            elif meaning == "select":
+                self._select(item, self.cfg.tools[ev.label], now_us)
+            else:
+                self._act(item, meaning, now_us)
+        return self._flush()
+
+    def request(self, cmd: wire.CobotCommand, now_us: int) -> list[Output]:
+        """A keyboard command (origin "keyboard"): the selection was made at the keyboard, the rest is the same."""
+        item = Input(cmd.origin, cmd.station or NO_STATION, cmd.seq, cmd.action, cmd.issued_time_us, cmd.tool)
+        if cmd.cobot != self.cobot:
+            self._reject(item, now_us, f"command for cobot {cmd.cobot!r}, this is {self.cobot!r}")
+        elif self._admit(cmd.cell, item, now_us):
+            if cmd.action == "fetch" and cmd.tool is None:
+                self._reject(item, now_us, "fetch without a tool")
+            else:
+                self._act(item, cmd.action, now_us)
+        return self._flush()
+
+    def malformed(self, reason: str, now_us: int) -> list[Output]:
+        self.counters["malformed"] += 1
+        self._event("rejected", now_us, reason=reason[:256])
+        return self._flush()
+
+    def liveliness(self, station: str, alive: bool, now_us: int) -> list[Output]:
+        if alive:
+            self.alive.add(station)
+            self.gate.forget(station)
+            log.info("station %s alive", station)
+            return self._flush()
+        self.alive.discard(station)
+        self.selection.pop(station, None)
+        log.warning("station %s lost", station)
+        for cmd in [c for c in self.queue if c.station == station]:
+            self.queue.remove(cmd)
+            self._event("rejected", now_us, cmd, reason=f"station {station} lost before {_task(cmd)} started")
+        if self.running is not None and self.running.station == station:
+            self._hold(station, LOST, f"station {station} lost", self.running.origin, None, now_us)
+        return self._flush()
+
+    def robot(self, kind: str, now_us: int, reason: str | None = None) -> list[Output]:
+        """Progress of the running task as the cobot reports it: started, delivered, returned, done, failed."""
+        cmd = self.running
+        if cmd is None:
+            log.warning("robot reported %s with no task running", kind)
+            return self._flush()
+        self._event(kind, now_us, cmd, reason=reason)
+        if kind in ("done", "failed"):
+            self.running = None
+            if kind == "failed":
+                # later tasks were planned on a state that no longer holds: drop them, the operators ask again
+                for queued in list(self.queue):
+                    self._event("rejected", now_us, queued, reason=f"dropped: {_task(cmd)} failed")
+                self.queue.clear()
+            self._issue(now_us)
+        return self._flush()
+
+    def sync(self, tool_at: dict[str, str]) -> None:
+        """The cobot's measured tool locations: the truth the plan is built on."""
+        self.tool_at = dict(tool_at)
+
+    def tick(self, now_us: int) -> list[Output]:
+        self._expire(now_us)
+        return self._flush()
+
+    # ---- the rules -------------------------------------------------------------------------------------------------
+
+    def _expire(self, now_us: int) -> None:
+        for station, sel in list(self.selection.items()):
+            if sel.expired(now_us):
+                del self.selection[station]
+                self.counters["expired"] += 1
+                self._event("rejected", now_us, cause_seq=sel.cause_seq, station=station,
+                            reason=f"selection of tool {sel.tool} expired after {self.cfg.selection_timeout_s:g} s")
+
+    def _admit(self, cell: str, item: Input, now_us: int) -> bool:
+        self._expire(now_us)  # an expired selection must be gone before this input is read
+        refusal = self.gate.check(cell, item, now_us)
+        if refusal is not None:
+            kind, why = refusal
+            self.counters[kind] += 1
+            self._reject(item, now_us, why)
+        return refusal is None
+
+    def _select(self, item: Input, tool: int, now_us: int) -> None:
+        self.selection[item.station] = Selection(tool, item.seq, now_us, self.cfg.selection_timeout_s)
+        self._accept(item, now_us, f"tool {tool} selected (expires in {self.cfg.selection_timeout_s:g} s)")
+
+    def _act(self, item: Input, meaning: str, now_us: int) -> None:
+        if meaning == "hold":
+            self._hold(item.station, item.what, f"{item.what} from {item.station}", item.origin, item.seq, now_us)
+        elif meaning == "resume":
+            self._resume(item, now_us)
+        elif meaning == "cancel":
+            self._cancel(item, now_us)
+        elif meaning == "fetch":
+            self._fetch(item, now_us)
+        elif meaning == "return":
+            self._return(item, now_us)
+        elif meaning == "home":
+            self._enqueue(item, "home", None, None, now_us)
+        else:
+            self._reject(item, now_us, f"{meaning} is not a command this controller takes")
+
+    def _fetch(self, item: Input, now_us: int) -> None:
+        tool = item.tool
+        if item.origin == "gesture":
+            sel = self.selection.pop(item.station, None)
+            if sel is None:
+                return self._reject(item, now_us, f"{item.what} without a selected tool")
+            tool = sel.tool
+        plan = self._planned()
+        if plan[str(tool)] != "slot":
+            return self._reject(item, now_us, f"tool {tool} is not in its slot (at {plan[str(tool)]})")
+        occupant = next((t for t, at in plan.items() if at == item.station), None)
+        if occupant is not None:
+            return self._reject(item, now_us, f"station {item.station} already has tool {occupant}: return it first")
+        self._enqueue(item, "fetch", tool, item.station, now_us)
+
+    def _return(self, item: Input, now_us: int) -> None:
+        plan = self._planned()
+        tool = next((int(t) for t, at in plan.items() if at == item.station), None)
+        if tool is None:  # after a failed task a tool can be left in the gripper: this is how it gets put away
+            tool = next((int(t) for t, at in plan.items() if at == "gripper"), None)
+        if tool is None:
+            return self._reject(item, now_us, f"no tool at station {item.station} to return")
+        self._enqueue(item, "return", tool, item.station, now_us)
+
+    def _cancel(self, item: Input, now_us: int) -> None:
+        sel = self.selection.pop(item.station, None)
+        if sel is not None:
+            return self._accept(item, now_us, f"selection of tool {sel.tool} cancelled")
+        mine = [c for c in self.queue if c.station == item.station]
+        if not mine:
+            return self._reject(item, now_us, f"nothing pending at station {item.station} to cancel")
+        self.queue.remove(mine[-1])
+        self._accept(item, now_us, f"cancelled {_task(mine[-1])} before it started", command_seq=mine[-1].seq)
+
+    def _hold(self, station: str, why: str, reason: str, origin: str, cause: int | None, now_us: int) -> None:
+        # never refused, even when already holding: a protective stop is always honoured and always confirmed
+        self.holds[station] = why
+        cmd = self._command("hold", None, station, origin, cause, now_us)
+        self._out.append(cmd)
+        self._event("held", now_us, cmd, reason=reason)
+
+    def _resume(self, item: Input, now_us: int) -> None:
+        if not self.holds:
+            return self._reject(item, now_us, f"{item.what}: nothing is held")
+        if item.station in self.holds and self.holds[item.station] != LOST:
+            del self.holds[item.station]
+        for station in [s for s, why in self.holds.items() if why == LOST and s in self.alive]:
+            del self.holds[station]  # that station is back and an operator confirms: its hold may end
+        if self.holds:
+            left = ", ".join(f"station {s} lost" if w == LOST else f"{w} from {s}" for s, w in self.holds.items())
+            return self._reject(item, now_us, f"still held: {left}")
+        cmd = self._command("resume", None, item.station, item.origin, item.seq, now_us)
+        self._out.append(cmd)
+        self._event("resumed", now_us, cmd, reason=f"{item.what} from {item.station}")
+        self._issue(now_us)
+
+    # ---- tasks -----------------------------------------------------------------------------------------------------
+
+    def _enqueue(self, item: Input, action: str, tool: int | None, station: str | None, now_us: int) -> None:
+        if len(self.queue) >= self.cfg.max_queue:
+            return self._reject(item, now_us, f"queue full ({self.cfg.max_queue} tasks waiting)")
+        cmd = self._command(action, tool, station or item.station, item.origin, item.seq, now_us)
+        ahead = len(self.queue) + (self.running is not None)
+        why = "cobot held" if self.holds else f"{ahead} ahead" if ahead else None
+        self.queue.append(cmd)
+        self._accept(item, now_us, f"{_task(cmd)} " + (f"queued ({why})" if why else "accepted"), command_seq=cmd.seq)
+        self._issue(now_us)
+
+    def _issue(self, now_us: int) -> None:
+        """Hand the next task to the cobot when it is free and nothing holds it."""
+        if self.running is None and not self.holds and self.queue:
+            cmd = self.queue.popleft().model_copy(update={"issued_time_us": now_us})
+            self.running = cmd
+            self.counters["tasks_issued"] += 1
+            log.info("issuing command %d: %s (cause %s seq %s)", cmd.seq, _task(cmd), cmd.origin, cmd.cause_seq)
+            self._out.append(cmd)
+
+    def _planned(self) -> dict[str, str]:
+        """Tool locations once the running and queued tasks are done: what a new request is checked against."""
+        plan = dict(self.tool_at)
+        for cmd in ([self.running] if self.running else []) + list(self.queue):
+            if cmd.action == "fetch":
+                plan[str(cmd.tool)] = cmd.station
+            elif cmd.action == "return":
+                plan[str(cmd.tool)] = "slot"
+        return plan
+
+    # ---- messages --------------------------------------------------------------------------------------------------
+
+    def _command(self, action, tool, station, origin, cause, now_us) -> wire.CobotCommand:
+        self._seq += 1
+        return wire.CobotCommand(seq=self._seq, cell=self.cell, cobot=self.cobot, action=action, tool=tool,
+                                 station=station, origin=origin, cause_seq=cause, issued_time_us=now_us)
+
+    def _accept(self, item: Input, now_us: int, reason: str, command_seq: int | None = None) -> None:
+        self.counters["accepted"] += 1
+        log.info("accepted %s %s seq %d from %s: %s", item.origin, item.what, item.seq, item.station, reason)
+        self._event("accepted", now_us, cause_seq=item.seq, station=item.station, reason=reason,
+                    command_seq=command_seq)
+
+    def _reject(self, item: Input, now_us: int, reason: str) -> None:
+        self.counters["rejected"] += 1
+        log.warning("rejected %s %s seq %d from %s: %s", item.origin, item.what, item.seq, item.station, reason)
+        station = item.station if item.station != NO_STATION else None
+        self._event("rejected", now_us, cause_seq=item.seq, station=station, reason=reason[:256])
+
+    def _event(self, event: str, now_us: int, cmd: wire.CobotCommand | None = None, **fields) -> None:
+        if cmd is not None:
+            fields = {"command_seq": cmd.seq, "cause_seq": cmd.cause_seq, "station": cmd.station, **fields}
+        self._out.append(wire.CobotEvent(cell=self.cell, cobot=self.cobot, event=event, time_us=now_us, **fields))
+
+    def _flush(self) -> list[Output]:
+        out, self._out = self._out, []
+        return out
+
+
+def _task(cmd: wire.CobotCommand) -> str:
+    if cmd.action == "fetch":
+        return f"fetch {cmd.tool} -> {cmd.station}"
+    if cmd.action == "return":
+        return f"return {cmd.tool} from {cmd.station}"
+    return cmd.action

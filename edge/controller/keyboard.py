@@ -1,0 +1,155 @@
+"""The paper's baseline input: an operator's keyboard at a station, publishing CobotCommands (origin "keyboard") on
+gesturelink/<cell>/<station>/keys for the controller to admit, check and queue exactly like gesture commands.
+
+    1-4 select a tool   g fetch it here   e return the tool here   d cancel   x hold   o resume
+
+A digit only selects (locally, expiring like a gesture selection); `g` sends the fetch. `--script FILE` replays
+timed keys ("<seconds> <key>" per line, '#' comments) so a KPI run needs no terminal.
+
+    gesturelink keyboard --cell cell1 --station s1 --connect tcp/127.0.0.1:7447 --script runs/keys.txt --linger 20
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Iterable, Iterator, TextIO
+
+from pydantic import Field
+
+from edge import bus, wire
+from edge.config import Config
+from edge.controller.gate import Selection
+from edge.errors import InputError
+
+log = logging.getLogger(__name__)
+
+ACTIONS = {"g": "fetch", "e": "return", "d": "cancel", "x": "hold", "o": "resume"}
+TOOL_KEYS = {"1": 1, "2": 2, "3": 3, "4": 4}
+HELP = "1-4 select, g fetch, e return, d cancel, x hold, o resume"
+
+
+class KeyboardConfig(Config):
+    cell: str = Field("cell1", description="cell id")
+    cobot: str = Field("arm1", description="cobot the commands are for")
+    station: str = Field("s1", description="the station this keyboard stands at; every command names it")
+    selection_timeout_s: float = Field(6.0, gt=0, le=60, description="a digit not followed by g within this expires, "
+                                                                     "s (the same rule as a gesture selection)")
+    wait_for_controller_s: float = Field(3.0, ge=0, le=600, description="wait this long for the controller's "
+                                         "subscription before the first key, s: a key sent before it is lost")
+    linger_s: float = Field(0.0, ge=0, le=3600,
+                            description="stay up this long after the last key, s: the station's liveliness token "
+                                        "goes when the keyboard does, and the controller then holds its running task")
+    zenoh: bus.ZenohConfig = bus.ZenohConfig()
+
+
+class KeyComposer:
+    """Key presses to commands: the keyboard's half of the grammar (the selection); the controller does the rest."""
+
+    def __init__(self, cfg: KeyboardConfig):
+        self.cfg = cfg
+        self.seq = 0
+        self.selection: Selection | None = None
+
+    def press(self, key: str, now_us: int) -> tuple[wire.CobotCommand | None, str]:
+        """(command to publish or None, one line for the operator)."""
+        if self.selection is not None and self.selection.expired(now_us):
+            self.selection = None
+        if key in TOOL_KEYS:
+            self.selection = Selection(TOOL_KEYS[key], None, now_us, self.cfg.selection_timeout_s)
+            return None, f"tool {TOOL_KEYS[key]} selected: g to fetch it"
+        action = ACTIONS.get(key)
+        if action is None:
+            return None, f"key {key!r} means nothing here ({HELP})"
+        tool = None
+        if action == "fetch":
+            if self.selection is None:
+                return None, "no tool selected: press 1-4 first"
+            tool = self.selection.tool
+        if action in ("fetch", "cancel") and self.selection is not None:
+            self.selection = None
+            if action == "cancel":
+                return None, "selection cancelled"
+        self.seq += 1
+        cmd = wire.CobotCommand(seq=self.seq, cell=self.cfg.cell, cobot=self.cfg.cobot, action=action, tool=tool,
+                                station=self.cfg.station, origin="keyboard", issued_time_us=now_us)
+        return cmd, f"sent {action}{f' {tool}' if tool else ''} (seq {self.seq})"
+
+
+@dataclass(frozen=True)
+class TimedKey:
+    at_s: float
+    key: str
+
+
+def read_script(path: str | Path) -> list[TimedKey]:
+    """`<seconds> <key>` per line, seconds from the start, non-decreasing."""
+    keys: list[TimedKey] = []
+    for n, raw in enumerate(Path(path).read_text().splitlines(), 1):
+        line = raw.split("#", 1)[0].strip()
+        if not line:
+            continue
+        parts = line.split()
+        try:
+            at = float(parts[0])
+        except ValueError:
+            raise InputError(path, f"{parts[0]!r} is not a time in seconds", line=n) from None
+        if len(parts) != 2 or len(parts[1]) != 1:
+            raise InputError(path, "expected '<seconds> <key>'", line=n)
+        if keys and at < keys[-1].at_s:
+            raise InputError(path, f"time {at} goes backwards", line=n)
+        keys.append(TimedKey(at, parts[1]))
+    return keys
+
+
+def stdin_keys(stream: TextIO) -> Iterator[TimedKey]:
+    """Each line typed is one or more keys, sent as soon as Enter is pressed (line-buffered, so it works on any
+    terminal and through a pipe)."""
+    for line in stream:
+        for ch in line.strip():
+            yield TimedKey(0.0, ch)
+
+
+def run(cfg: KeyboardConfig, keys: Iterable[TimedKey], paced: bool = True,
+        echo: Callable[[str], None] = print) -> int:
+    """Publish the commands the keys make; returns how many were sent. `paced`: wait for each key's time."""
+    key = wire.station_key(cfg.cell, cfg.station, "keys")
+    sent = 0
+    with bus.open_session(cfg.zenoh) as session:
+        log.info("Declaring publisher on '%s'", key)
+        alive = wire.station_key(cfg.cell, cfg.station, "alive")
+        log.info("Declaring liveliness token on '%s'", alive)
+        # the keyboard is the station's input: the controller holds a task of this station when it goes away
+        with session.declare_publisher(key, express=True) as pub, session.liveliness().declare_token(alive):
+            _wait_for_subscriber(pub, key, cfg.wait_for_controller_s)
+            composer, t0 = KeyComposer(cfg), time.monotonic()
+            for k in keys:
+                if paced:
+                    time.sleep(max(0.0, t0 + k.at_s - time.monotonic()))
+                cmd, line = composer.press(k.key, time.time_ns() // 1000)
+                if cmd is not None:
+                    pub.put(cmd.to_bytes())
+                    sent += 1
+                echo(line)
+            time.sleep(max(0.1, cfg.linger_s))  # at least: let the last put leave before the session closes
+    return sent
+
+
+def _wait_for_subscriber(pub, key: str, timeout_s: float) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not pub.matching_status.matching:
+        if time.monotonic() > deadline:
+            log.warning("no controller subscribed to '%s' after %.1f s: sending anyway", key, timeout_s)
+            return
+        time.sleep(0.01)
+    log.info("controller subscribed to '%s'", key)
+
+
+def keys_from(script: Path | None) -> Iterable[TimedKey]:
+    if script is not None:
+        return read_script(script)
+    print(f"keys: {HELP}; Enter sends", file=sys.stderr)
+    return stdin_keys(sys.stdin)

@@ -1,0 +1,126 @@
+"""The control loop: the grammar, a Robot and the action log, stepped on an explicit clock.
+
+The Zenoh service and the offline replay both drive this one class, so what runs on the plant and what a replayed
+gesture log produces cannot disagree. It never reads a clock itself: the service passes wall time, the replay and
+the KPI runs pass simulated time, which makes a replay bit-for-bit repeatable.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+from typing import IO, Any
+
+from edge import wire
+from edge.cell.robot import Robot, RobotBusy, Skill
+from edge.controller.config import ControllerConfig
+from edge.controller.grammar import Grammar, Output
+
+log = logging.getLogger(__name__)
+
+
+class ActionLog:
+    """JSON lines: every input, command, event and state change, with the controller's time (us). Kept in memory
+    (`records`) and, given a path, written as it happens (flushed per line, so a crash leaves what happened)."""
+
+    def __init__(self, path: str | Path | None = None):
+        self.records: list[dict[str, Any]] = []
+        self._file: IO[str] | None = None
+        if path is not None:
+            path = Path(path)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            self._file = path.open("w")
+            log.info("action log: %s", path)
+
+    def write(self, t_us: int, kind: str, body: dict[str, Any]) -> None:
+        rec = {"t_us": t_us, "kind": kind, **body}
+        self.records.append(rec)
+        if self._file is not None:
+            self._file.write(json.dumps(rec, sort_keys=True) + "\n")
+            self._file.flush()
+
+    def close(self) -> None:
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+
+
+class ControlLoop:
+    def __init__(self, cfg: ControllerConfig, robot: Robot, action_log: ActionLog | None = None):
+        self.cfg, self.robot = cfg, robot
+        self.log = action_log or ActionLog()
+        self.grammar = Grammar(cfg.grammar, cfg.cell, cfg.cobot, cfg.robot.stations)
+        self._last_state: tuple | None = None
+        self.grammar.sync(robot.state().tool_at)
+
+    # ---- inputs ----------------------------------------------------------------------------------------------------
+
+    def on_gesture(self, ev: wire.GestureEvent, now_us: int) -> list[Output]:
+        self.log.write(now_us, "input", {"origin": "gesture", "station": ev.station, "seq": ev.seq, "what": ev.label,
+                                         "published_us": ev.published_time_us})
+        return self._apply(self.grammar.gesture(ev, now_us), now_us)
+
+    def on_request(self, cmd: wire.CobotCommand, now_us: int) -> list[Output]:
+        self.log.write(now_us, "input", {"origin": cmd.origin, "station": cmd.station, "seq": cmd.seq,
+                                         "what": cmd.action, "tool": cmd.tool, "published_us": cmd.issued_time_us})
+        return self._apply(self.grammar.request(cmd, now_us), now_us)
+
+    def on_liveliness(self, station: str, alive: bool, now_us: int) -> list[Output]:
+        self.log.write(now_us, "liveliness", {"station": station, "alive": alive})
+        return self._apply(self.grammar.liveliness(station, alive, now_us), now_us)
+
+    def on_malformed(self, key: str, reason: str, now_us: int) -> list[Output]:
+        self.log.write(now_us, "malformed", {"key": key, "reason": reason})
+        return self._apply(self.grammar.malformed(reason, now_us), now_us)
+
+    # ---- time ------------------------------------------------------------------------------------------------------
+
+    def step(self, now_us: int) -> list[Output]:
+        """Advance the robot one fixed time step; route its reports through the grammar, then log the state if it
+        changed (after the reports, so the log reads: event, then the state it led to)."""
+        out = self.grammar.tick(now_us)
+        for report in self.robot.step(self.cfg.robot.time_step_s):
+            out += self.grammar.robot(report.kind, now_us, report.reason)
+        self.grammar.sync(self.robot.state().tool_at)
+        done = self._apply(out, now_us)
+        state = self.robot.state()
+        changed = (state.mode, state.task, state.tool_in_hand, tuple(sorted(state.tool_at.items())))
+        if changed != self._last_state:
+            self._last_state = changed
+            self.log.write(now_us, "state", {"mode": state.mode, "task": state.task,
+                                             "tool_in_hand": state.tool_in_hand, "tool_at": state.tool_at})
+        return done
+
+    def state_message(self, now_us: int) -> wire.CobotState:
+        return self.robot.state().to_wire(self.cfg.cell, self.cfg.cobot, now_us)
+
+    @property
+    def busy(self) -> bool:
+        """A task runs or waits (holding counts: the task is only paused)."""
+        return self.grammar.running is not None or bool(self.grammar.queue)
+
+    # ---- outputs ---------------------------------------------------------------------------------------------------
+
+    def _apply(self, out: list[Output], now_us: int) -> list[Output]:
+        """Log every message and hand commands to the robot; returns all of them, for publication."""
+        done: list[Output] = []
+        for msg in out:
+            self.log.write(now_us, msg.kind, msg.model_dump(exclude={"schema_version", "kind", "cell", "cobot"}))
+            done.append(msg)
+            if isinstance(msg, wire.CobotCommand):
+                done += self._execute(msg, now_us)
+        return done
+
+    def _execute(self, cmd: wire.CobotCommand, now_us: int) -> list[Output]:
+        if cmd.action == "hold":
+            self.robot.hold()
+        elif cmd.action == "resume":
+            self.robot.resume()
+        elif cmd.action in ("fetch", "return", "home"):
+            try:
+                self.robot.start(Skill(cmd.action, tool=cmd.tool, station=cmd.station))
+            except RobotBusy as e:  # the grammar sequences tasks, so this is a bug: fail the task, keep running
+                log.error("robot refused command %d: %s", cmd.seq, e)
+                return self._apply(self.grammar.robot("failed", now_us, f"robot busy: {e}"), now_us)
+        return []

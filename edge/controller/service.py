@@ -1,0 +1,201 @@
+"""The controller service on Zenoh: station inputs in, the cobot's commands, state and events out.
+
+    gesturelink controller serve --cell cell1 --cobot arm1 --listen tcp/127.0.0.1:7447 --action-log runs/actions.jsonl
+
+Subscribes:  gesturelink/<cell>/*/gesture (GestureEvent), gesturelink/<cell>/*/keys (keyboard CobotCommand),
+             liveliness gesturelink/<cell>/*/alive (history: stations already up are seen at start).
+Publishes:   gesturelink/<cell>/cobot/<id>/command, .../state (every state_period_s), .../event.
+Queryable:   gesturelink/<cell>/cobot/<id>/status (StatusReply).
+
+The simulated cell runs in this process, behind the Robot Protocol, not as a second process on the command key:
+(1) a protective stop reaches the arm as a function call in the same loop iteration, with no network hop to lose
+or delay; (2) the controller and the cell share one clock, so the sequencing (next task on "done") never races a
+state message; (3) a replay is deterministic. The command key is still published, for observers, loggers and the
+KPI scripts. A real arm would replace SimCell with a driver implementing the same Protocol.
+
+Callbacks only copy samples into bounded inboxes (edge.bus.BoundedInbox); everything else runs on the loop thread.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from contextlib import ExitStack
+from pathlib import Path
+from typing import Any
+
+import zenoh
+
+from edge import bus, wire
+from edge.cell.sim import SimCell
+from edge.controller.config import ControllerConfig
+from edge.controller.grammar import Output
+from edge.controller.loop import ActionLog, ControlLoop
+from edge.timing import StageTimer
+
+log = logging.getLogger(__name__)
+
+MAX_CATCH_UP_STEPS = 24  # after a stall, run at most 0.1 s of physics at once rather than spiral
+STATUS_EVERY_S = 1.0  # refresh of the status reply: its percentiles cost about a millisecond
+
+
+class ControllerService:
+    def __init__(self, cfg: ControllerConfig, action_log: str | Path | None = None, record: str | Path | None = None):
+        self.cfg = cfg
+        self.keys = {t: wire.cobot_key(cfg.cell, cfg.cobot, t) for t in ("command", "state", "event", "status")}
+        self.inputs = {t: wire.stations_key(cfg.cell, t) for t in ("gesture", "keys", "alive")}
+        self.inbox = {t: bus.BoundedInbox(cfg.inbox_size) for t in self.inputs}
+        self.timer = StageTimer()
+        # the grammar counts what it decided (accepted, rejected, stale, duplicate, malformed, ...); these count traffic
+        self.counters: dict[str, int] = {"gestures": 0, "keys": 0, "commands": 0, "events": 0, "late_steps": 0}
+        self._alog = ActionLog(action_log)
+        self._record = Path(record) if record else None
+        self._status = b""
+        self._lock = threading.Lock()
+        self._stack: ExitStack | None = None
+        self._t0 = time.monotonic()
+
+    def __enter__(self) -> ControllerService:
+        with ExitStack() as stack:
+            session = stack.enter_context(bus.open_session(self.cfg.zenoh))
+            for topic in ("gesture", "keys"):
+                log.info("Declaring subscriber on '%s'", self.inputs[topic])
+                stack.enter_context(session.declare_subscriber(self.inputs[topic], self.inbox[topic]))
+            log.info("Declaring liveliness subscriber on '%s' (history)", self.inputs["alive"])
+            stack.enter_context(session.liveliness().declare_subscriber(self.inputs["alive"], self.inbox["alive"],
+                                                                        history=True))
+            self.pub = {}
+            for topic in ("command", "state", "event"):
+                log.info("Declaring publisher on '%s'", self.keys[topic])
+                # commands and events are rare and each matters: reliable, high priority, sent at once
+                urgent = topic != "state"
+                self.pub[topic] = stack.enter_context(session.declare_publisher(
+                    self.keys[topic], reliability=zenoh.Reliability.RELIABLE, express=urgent,
+                    priority=zenoh.Priority.INTERACTIVE_HIGH if urgent else zenoh.Priority.DATA))
+            log.info("Declaring queryable on '%s'", self.keys["status"])
+            stack.enter_context(session.declare_queryable(self.keys["status"], self._answer))
+            self.cell = SimCell(self.cfg.robot, record=self._record)
+            stack.callback(self.cell.close)
+            stack.callback(self._alog.close)
+            self.loop = ControlLoop(self.cfg, self.cell, self._alog)
+            self._stack = stack.pop_all()
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        if self._stack is not None:
+            log.info("Undeclaring %s and closing the Zenoh session", ", ".join(self.keys.values()))
+            self._stack.close()
+            self._stack = None
+
+    # ---- the loop --------------------------------------------------------------------------------------------------
+
+    def run(self, duration_s: float | None = None, stop: threading.Event | None = None) -> dict[str, Any]:
+        """Serve until `stop` is set, `duration_s` has passed or Ctrl-C; the physics keeps pace with the wall
+        clock. Returns the counters and the per-stage latency summary (also when interrupted)."""
+        dt, steps, t0 = self.cfg.robot.time_step_s, 0, time.monotonic()
+        next_state = next_status = t0
+        end = float("inf") if duration_s is None else t0 + duration_s
+        try:
+            while not (stop is not None and stop.is_set()) and time.monotonic() < end:
+                with self.timer.section("receive"):
+                    self._drain()
+                due = int((time.monotonic() - t0) / dt) - steps
+                if due > MAX_CATCH_UP_STEPS:  # fell behind the wall clock: let the simulation run slower instead
+                    t0 += (due - MAX_CATCH_UP_STEPS) * dt
+                    self.counters["late_steps"] += due - MAX_CATCH_UP_STEPS
+                    due = MAX_CATCH_UP_STEPS
+                with self.timer.section("act"):
+                    for _ in range(max(0, due)):
+                        self._publish(self.loop.step(_now_us()))
+                        steps += 1
+                if time.monotonic() >= next_state:
+                    next_state += self.cfg.state_period_s
+                    self.pub["state"].put(self.loop.state_message(_now_us()).to_bytes())
+                if time.monotonic() >= next_status:
+                    next_status += STATUS_EVERY_S
+                    self._prepare_status()
+                time.sleep(max(0.0, t0 + (steps + 1) * dt - time.monotonic()))
+        except KeyboardInterrupt:
+            log.info("interrupted")
+        finally:
+            log.info("served %.1f s; stage latency:\n%s", time.monotonic() - t0, self.timer.format())
+        return self.summary()
+
+    def summary(self) -> dict[str, Any]:
+        drops = {f"drops_{t}": box.drops for t, box in self.inbox.items()}
+        return {**self.counters, **drops, **dict(self.loop.grammar.counters), "latency_ms": self.timer.summary_ms()}
+
+    def _drain(self) -> None:
+        for topic, box in self.inbox.items():
+            for key, payload, kind in box.drain():
+                now = _now_us()
+                if topic == "alive":
+                    self._liveliness(key, kind, now)
+                else:
+                    self._input(topic, key, payload, now)
+
+    def _input(self, topic: str, key: str, payload: bytes, now_us: int) -> None:
+        self.counters["gestures" if topic == "gesture" else "keys"] += 1
+        try:
+            _, station, _ = wire.parse_station_key(key)
+            if topic == "gesture":
+                msg: wire.GestureEvent | wire.CobotCommand = wire.decode(wire.GestureEvent, payload, key)
+                payload_station = msg.station
+            else:
+                msg = wire.decode(wire.CobotCommand, payload, key)
+                payload_station = msg.station
+                if msg.origin != "keyboard":
+                    raise wire.WireError(f"{key}: CobotCommand: origin: {msg.origin!r} on a keyboard key")
+            if payload_station != station:
+                raise wire.WireError(f"{key}: station {payload_station!r} in the payload, {station!r} in the key")
+        except wire.WireError as e:
+            log.warning("rejected malformed message: %s", e)
+            self._publish(self.loop.on_malformed(key, str(e), now_us))
+            return
+        sent = msg.published_time_us if topic == "gesture" else msg.issued_time_us
+        self.timer.add("input_age", max(0, now_us - sent) / 1e6)
+        out = self.loop.on_gesture(msg, now_us) if topic == "gesture" else self.loop.on_request(msg, now_us)
+        self._publish(out)
+
+    def _liveliness(self, key: str, kind: zenoh.SampleKind, now_us: int) -> None:
+        try:
+            _, station, _ = wire.parse_station_key(key)
+        except wire.WireError as e:
+            log.warning("ignored liveliness token: %s", e)
+            return
+        self._publish(self.loop.on_liveliness(station, kind == zenoh.SampleKind.PUT, now_us))
+
+    def _publish(self, out: list[Output]) -> None:
+        with self.timer.section("publish"):
+            for msg in out:
+                topic = "command" if isinstance(msg, wire.CobotCommand) else "event"
+                self.counters["commands" if topic == "command" else "events"] += 1
+                self.pub[topic].put(msg.to_bytes())
+
+    # ---- status ----------------------------------------------------------------------------------------------------
+
+    def _prepare_status(self) -> None:
+        counters = {k: v for k, v in self.summary().items() if isinstance(v, int)}
+        lat = {s: {k: v for k, v in d.items() if k != "n"} for s, d in self.timer.summary_ms().items()}
+        reply = wire.StatusReply(component="controller", cell=self.cfg.cell, id=self.cfg.cobot,
+                                 uptime_s=time.monotonic() - self._t0, counters=counters, latency_ms=lat)
+        with self._lock:
+            self._status = reply.to_bytes()
+
+    def _answer(self, query: zenoh.Query) -> None:
+        """On a Zenoh thread: send the reply the loop last prepared; nothing is computed here."""
+        with self._lock:
+            payload = self._status
+        if payload:
+            query.reply(self.keys["status"], payload)
+
+
+def _now_us() -> int:
+    return time.time_ns() // 1000
+
+
+def serve(cfg: ControllerConfig, duration_s: float | None = None, action_log: str | Path | None = None,
+          record: str | Path | None = None, stop: threading.Event | None = None) -> dict[str, Any]:
+    with ControllerService(cfg, action_log, record) as service:
+        return service.run(duration_s, stop)
