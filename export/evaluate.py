@@ -63,11 +63,11 @@ def decode_all(probs: dict, thresholds: np.ndarray, window: int, cfg: DecoderCon
 
 
 GRID = {
-    "threshold_scale": [0.7, 0.8, 0.9, 1.0],
-    "smoothing": [1, 2],
-    "static_open": [2, 3, 4],
+    "threshold_scale": [0.8, 0.9, 1.0, 1.1],  # above 1: stricter than the published alpha(C)
+    "smoothing": [1, 2, 3],
+    "static_open": [2, 3],
     "dynamic_open": [1, 2],
-    "close_windows": [1, 2],
+    "close_windows": [1, 2, 3, 4],  # a long gesture split in two costs a false positive: merging matters
     "onset_shift": [0, 15],
     "offset_shift": [0, 15],
 }
