@@ -1,5 +1,5 @@
 # gesturelink: every target sets itself up (a .venv made on first use, then reused).
-#   make demo        the whole pipeline on the embedded defaults
+#   make demo        the whole system on one machine: router, controller + simulated cell, edge runtime
 #   make test        the test suite (what CI runs)
 #   make benchmark   latency figures, printed and written to runs/benchmark.json
 #   make train       reproduce the shipped model from the SHREC'21 training set
@@ -34,7 +34,7 @@ data:
 	  echo "data: no archive at $(ARCHIVE) (set SHARED_DATA=...); the tests that need it will say they skipped"; \
 	fi
 
-demo: $(VENV)/.edge data
+demo: $(VENV)/.edge  # no data: the operator is synthetic
 	$(BIN)/gesturelink demo
 
 test: $(VENV)/.train data

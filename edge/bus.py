@@ -11,6 +11,7 @@ import json
 import logging
 import queue
 import threading
+import time
 from pathlib import Path
 from typing import Any, Literal
 
@@ -117,15 +118,16 @@ def query_json(session: zenoh.Session, key: str, timeout_s: float = 2.0) -> list
     return out
 
 
-def serve_router(cfg: ZenohConfig, stop: threading.Event | None = None) -> None:
-    """Run a Zenoh router in this process until `stop` is set or Ctrl-C: the router for tests and demos (on a plant
-    it is zenohd with deploy/zenoh/router.json5)."""
+def serve_router(cfg: ZenohConfig, stop: threading.Event | None = None, duration_s: float | None = None) -> None:
+    """Run a Zenoh router in this process until `stop` is set, `duration_s` has passed or Ctrl-C: the router for
+    tests and demos (on a plant it is zenohd with deploy/zenoh/router.json5)."""
     cfg = cfg.model_copy(update={"mode": "router"})
     stop = stop or threading.Event()
+    end = float("inf") if duration_s is None else time.monotonic() + duration_s
     with open_session(cfg):
         log.info("Router up on %s", cfg.listen)
         try:
-            while not stop.wait(0.2):
+            while not stop.wait(0.2) and time.monotonic() < end:
                 pass
         except KeyboardInterrupt:
             pass

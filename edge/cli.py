@@ -132,6 +132,7 @@ def benchmark(out: Path = typer.Option(Path("runs/benchmark.json"), help="where 
 def router(
     listen: list[str] = typer.Option(["tcp/127.0.0.1:7447"], "--listen", help="endpoint(s) to listen on"),
     zenoh_config: Optional[Path] = typer.Option(None, "--zenoh-config", help="a Zenoh JSON5 config file"),
+    duration: Optional[float] = typer.Option(None, "--duration", help="s to serve (default: until Ctrl-C)"),
 ) -> None:
     """Run a Zenoh router in this process (for demos and tests; on a plant, zenohd with deploy/zenoh/router.json5).
 
@@ -140,7 +141,7 @@ def router(
     from edge import bus
 
     _interrupt_on_stop()
-    bus.serve_router(bus.ZenohConfig(mode="router", listen=listen, config_file=zenoh_config))
+    bus.serve_router(bus.ZenohConfig(mode="router", listen=listen, config_file=zenoh_config), duration_s=duration)
 
 
 @app.command()
@@ -175,14 +176,43 @@ def synth(
 
 
 @app.command()
-def demo(out: Path = typer.Option(Path("runs/demo"), help="folder for the demo's outputs")) -> None:
-    """Run the whole pipeline on the embedded defaults (what `make demo` runs).
+def demo(
+    out: Path = typer.Option(Path("runs/demo"), "--out", help="folder for the timeline, action log, GIF and logs"),
+    model: Path = typer.Option(DEFAULT_MODEL, "--model", help="ONNX model for the edge runtime"),
+    seed: Optional[int] = typer.Option(None, "--seed", help="the synthetic operator's seed (default: the demo's)"),
+    gif_copy: Optional[Path] = typer.Option(None, "--gif-copy", help="also copy the cell's GIF here"),
+    rehearse: bool = typer.Option(False, "--rehearse", help="only show what the model recognises in the "
+                                                             "performance, offline (exit 1 if not the script)"),
+) -> None:
+    """The whole system on one machine, in separate processes (what `make demo` runs): a Zenoh router, the
+    controller with its simulated cell, the edge runtime replaying a synthetic operator's TWO, GRAB, EXPAND, and
+    this process printing the timeline. Exits 0 when the tool is back in its slot.
 
-    Example: gesturelink demo --out runs/demo
+    Example: gesturelink demo --out runs/demo --gif-copy docs/demo.gif
     """
-    from edge import demo as demo_mod
+    from edge.config import load
+    from edge.demo import DemoConfig, run as run_demo
 
-    raise typer.Exit(demo_mod.run(out))
+    cfg = load(DemoConfig, None, {"out": str(out), "model": str(model), "script.seed": seed,
+                                  "gif_copy": str(gif_copy) if gif_copy else None})
+    if rehearse:
+        raise typer.Exit(_rehearse(cfg))
+    _interrupt_on_stop()
+    result = run_demo(cfg, echo=typer.echo)
+    typer.echo(result.summary())
+    if not result.ok:
+        typer.echo(f"gesturelink demo: {result.reason}", err=True)
+    raise typer.Exit(result.exit_code)
+
+
+def _rehearse(cfg) -> int:
+    from edge.demo import performance
+    from edge.demo.run import require_model
+
+    require_model(cfg.model)
+    gestures, found = performance.rehearse(cfg.model, cfg.script)
+    typer.echo(performance.format_rehearsal(gestures, found))
+    return 0 if performance.in_order(cfg.script.labels, found) else 1
 
 
 # ---- the edge runtime (edge.runtime): run, record --------------------------------------------------------------------

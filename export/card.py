@@ -36,8 +36,7 @@ def build_and_write(args) -> dict:
     runs = [pl.load_run(r) for r in args.cv]
     folds = [pl.fold_set(net, info, seqs, rule) for net, info in runs]
     W = runs[0][0].cfg.window
-    log.info("cross-validating decoder settings over %d folds", len(folds))
-    cv = pl.cross_validate(folds, W)
+    cv = _cached_cv(Path(args.report).parent / "cv.json", args.cv, folds, W)
     decoder = DecoderConfig(**cv["decoder"])
     # The validation figure: the first CV model, exported and quantized, run by the shipped pipeline on its split.
     net0, info0 = runs[0]
@@ -96,6 +95,21 @@ def build_and_write(args) -> dict:
     (args.out / "README.md").write_text(render(summary, variants, cv, ship))
     log.info("wrote %s and %s", args.out / "README.md", args.report)
     return summary
+
+
+def _cached_cv(path: Path, runs: list[Path], folds: list[dict], window: int) -> dict:
+    """The cross-validation (minutes of decoder search) is reused while its runs' weights are unchanged."""
+    stamp = {str(r): (Path(r) / "model.pt").stat().st_mtime for r in runs}
+    if path.is_file():
+        cached = json.loads(path.read_text())
+        if cached.get("stamp") == stamp:
+            log.info("reusing the cross-validation in %s", path)
+            return cached["cv"]
+    log.info("cross-validating decoder settings over %d folds", len(folds))
+    cv = pl.cross_validate(folds, window)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"stamp": stamp, "cv": cv}, default=str))
+    return cv
 
 
 def _rates(r: dict) -> str:

@@ -63,13 +63,13 @@ def decode_all(probs: dict, thresholds: np.ndarray, window: int, cfg: DecoderCon
 
 
 GRID = {
-    "threshold_scale": [0.8, 0.9, 1.0, 1.1],  # above 1: stricter than the published alpha(C)
-    "smoothing": [1, 2, 3],
+    "threshold_scale": [0.8, 0.9, 1.0],  # lambda x alpha(C): the plain mean sits on the edge of the correct pile-up
+    "smoothing": [2, 3, 4],
     "static_open": [2, 3],
-    "dynamic_open": [1, 2],
-    "close_windows": [1, 2, 3, 4],  # a long gesture split in two costs a false positive: merging matters
-    "onset_shift": [0, 15],
-    "offset_shift": [0, 15],
+    "dynamic_open": [2, 3],
+    "close_windows": [3, 4],  # a long gesture split in two costs a false positive: merging matters
+    "onset_shift": [-10, 0, 10],
+    "offset_shift": [-15, 0],  # negative: extend past the last deciding window
 }
 
 

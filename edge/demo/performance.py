@@ -1,0 +1,81 @@
+"""The synthetic operator's performance: built by edge.synth.scripted, written as a gesturelink recording for the
+edge runtime to replay, and rehearsed offline (the runtime's own Recognizer over the same frames, so what the live
+run will recognise is known in a second).
+
+    perf = write(ScriptConfig(), Path("runs/demo/performance.jsonl"))
+    found = rehearse(Path("models/gesture.int8.onnx"), ScriptConfig())
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+
+from edge import synth
+from edge.decoder import DecodedGesture
+from edge.demo.config import ScriptConfig
+from edge.detect import detect_sequence
+from edge.model import OnnxModel
+from edge.runtime import recording
+from edge.runtime.base import Sample
+from edge.shrec import FRAME_RATE_HZ, Interval
+
+log = logging.getLogger(__name__)
+
+FRAME_US = round(1e6 / FRAME_RATE_HZ)  # the synthetic hand's rate, 50 Hz: frame i is stamped i x 20 ms
+
+
+@dataclass(frozen=True)
+class Performed:
+    label: str
+    start_s: float  # replay time of its first frame (the replay's first frame is 0 s)
+    end_s: float  # replay time of its last frame
+
+
+@dataclass(frozen=True)
+class Performance:
+    path: Path
+    gestures: tuple[Performed, ...]
+    duration_s: float  # replay time of the last frame
+
+
+def _at_s(frame_1based: int) -> float:
+    return (frame_1based - 1) * FRAME_US / 1e6
+
+
+def performed(intervals: tuple[Interval, ...]) -> tuple[Performed, ...]:
+    return tuple(Performed(iv.label, _at_s(iv.start), _at_s(iv.end)) for iv in intervals)
+
+
+def write(script: ScriptConfig, path: Path) -> Performance:
+    """Synthesize the script and write it as a recording (every frame present, stamped from 0 us)."""
+    s = synth.scripted(script.labels, gaps_s=script.gaps_s, seed=script.seed)
+    source = {"type": "synthetic", "scripted": script.labels, "gaps_s": script.gaps_s, "seed": script.seed}
+    with recording.RecordingWriter(path, recording.make_header(source, FRAME_RATE_HZ)) as writer:
+        for i, frame in enumerate(s.frames):
+            writer.write(Sample(i * FRAME_US, frame, 0.0))
+    perf = Performance(path, performed(s.intervals), _at_s(len(s.frames)))
+    log.info("Wrote the performance to %s: %s over %.1f s (seed %d)", path,
+             ", ".join(f"{g.label} {g.start_s:.2f}-{g.end_s:.2f} s" for g in perf.gestures), perf.duration_s,
+             script.seed)
+    return perf
+
+
+def rehearse(model: Path, script: ScriptConfig) -> tuple[tuple[Performed, ...], list[DecodedGesture]]:
+    """The script's gestures and what the runtime's recognizer finds in the same frames, offline."""
+    s = synth.scripted(script.labels, gaps_s=script.gaps_s, seed=script.seed)
+    return performed(s.intervals), detect_sequence(OnnxModel(model), s.frames)
+
+
+def format_rehearsal(gestures: tuple[Performed, ...], found: list[DecodedGesture]) -> str:
+    lines = [f"performed   {g.label:<8} {g.start_s:6.2f}-{g.end_s:6.2f} s" for g in gestures]
+    lines += [f"recognised  {g.label:<8} {_at_s(g.start):6.2f}-{_at_s(g.end):6.2f} s, reported at "
+              f"{_at_s(g.reported_frame):6.2f} s, score {g.score:.3f}" for g in found]
+    return "\n".join(lines)
+
+
+def in_order(labels: list[str], found: list[DecodedGesture]) -> bool:
+    """Whether `labels` are among the recognised gestures, in this order (others may come between)."""
+    it = iter(g.label for g in found)
+    return all(label in it for label in labels)

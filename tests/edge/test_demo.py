@@ -1,0 +1,83 @@
+"""`gesturelink demo` as `make demo` runs it: four real processes on loopback, the shipped model, the simulated cell.
+
+The end-to-end test needs models/gesture.int8.onnx (written by `make train`); it skips, saying so, while there is
+none. GESTURELINK_DEMO_MODEL names another model to try the demo with.
+"""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from edge.demo import DemoConfig
+from edge.demo.observer import Observer
+from edge.demo.performance import write
+from edge.demo.run import verdict
+
+REPO = Path(__file__).resolve().parents[2]
+MODEL = Path(os.environ.get("GESTURELINK_DEMO_MODEL", REPO / "models" / "gesture.int8.onnx"))
+
+
+def demo(*args, timeout=150):
+    return subprocess.run([sys.executable, "-m", "edge.cli", "demo", *map(str, args)], capture_output=True, text=True,
+                          timeout=timeout, cwd=REPO)
+
+
+@pytest.mark.skipif(not MODEL.is_file(), reason=f"no {MODEL} yet (make train writes it)")
+def test_the_demo_fetches_the_tool_and_puts_it_back(tmp_path):
+    r = demo("--out", tmp_path / "demo", "--model", MODEL, "--gif-copy", tmp_path / "docs" / "demo.gif")
+    assert r.returncode == 0, r.stdout + r.stderr
+    timeline = json.loads((tmp_path / "demo" / "timeline.json").read_text())
+    assert timeline["ok"] and timeline["wall_s"] < 120
+    entries = timeline["entries"]
+    recognised = [e["label"] for e in entries if e["kind"] == "recognised"]
+    assert [label for label in recognised if label in ("TWO", "GRAB", "EXPAND")][:3] == ["TWO", "GRAB", "EXPAND"]
+    assert all(e["score"] >= e["threshold"] for e in entries if e["kind"] == "recognised")
+    commands = [(e["action"], e["tool"]) for e in entries if e["kind"] == "command"]
+    assert commands[:2] == [("fetch", 2), ("return", 2)]
+    events = [e["event"] for e in entries if e.get("event")]
+    assert events.index("delivered") < events.index("returned")
+    performed = [e["label"] for e in entries if e["kind"] == "performed"]
+    assert performed == ["TWO", "GRAB", "EXPAND"]
+    actions = [json.loads(line) for line in (tmp_path / "demo" / "actions.jsonl").read_text().splitlines()]
+    assert {"input", "command", "event", "state"} <= {a["kind"] for a in actions}
+    gif = tmp_path / "demo" / "cell.gif"
+    assert gif.read_bytes()[:6] == b"GIF89a" and gif.stat().st_size < 3e6
+    assert (tmp_path / "docs" / "demo.gif").read_bytes() == gif.read_bytes()
+    assert not any("KILLED" in how for how in timeline["processes"].values()), timeline["processes"]
+    assert "wall time" in r.stdout and "ok: tool 2 is back in its slot" in r.stdout
+
+
+def test_without_the_model_the_demo_says_so_in_one_line(tmp_path):
+    r = demo("--out", tmp_path, "--model", tmp_path / "none.onnx", timeout=60)
+    assert r.returncode == 2 and "none.onnx: model not found" in r.stderr, r.stderr
+    assert r.stderr.strip().count("\n") == 0 and "Traceback" not in r.stderr
+
+
+def test_the_demo_shows_a_working_example():
+    r = demo("--help", timeout=60)
+    assert r.returncode == 0 and "Example: gesturelink demo --out runs/demo" in " ".join(r.stdout.split())
+
+
+def test_the_verdict_names_the_first_step_that_did_not_happen(tmp_path):
+    """No processes: an observer that saw nothing, then one that saw TWO and GRAB only."""
+    cfg = DemoConfig(out=tmp_path)
+    perf = write(cfg.script, tmp_path / "p.jsonl")
+    seen = Observer(cfg, perf, echo=lambda line: None)
+    assert verdict(cfg, seen) == "TWO was not recognised (recognised: nothing)"
+    seen.t0_us = 0
+    for seq, label in enumerate(["TWO", "GRAB"]):
+        seen._message("gesturelink/cell1/s1/gesture", _gesture(label, seq))
+    assert verdict(cfg, seen) == "no fetch command was issued"
+
+
+def _gesture(label, seq):
+    from edge import vocabulary, wire
+
+    return wire.GestureEvent(seq=seq, cell="cell1", station="s1", label=label,
+                             category=vocabulary.category(label).value, score=0.9, threshold=0.8, onset_frame=1,
+                             onset_time_us=0, detection_frame=2, detection_time_us=20_000, published_time_us=20_000,
+                             model_id="m", model_sha256="0" * 64).to_bytes()
