@@ -10,24 +10,17 @@ from pathlib import Path
 
 import numpy as np
 
-from edge import scoring, vocabulary
+from edge import bench, vocabulary
 from edge.decoder import DecoderConfig
-from edge.model import OnnxModel, OrtConfig, file_sha256
+from edge.model import OrtConfig, file_sha256
 from export import dataset, evaluate, pipeline as pl
 
 log = logging.getLogger("export.card")
 
 
-def latency_ms(path: Path, window: np.ndarray, n: int = 400) -> dict:
-    m = OnnxModel(path, OrtConfig(intra_op_threads=1))
-    for _ in range(50):
-        m.infer(window)
-    ts = []
-    for _ in range(n):
-        t = time.perf_counter()
-        m.infer(window)
-        ts.append((time.perf_counter() - t) * 1e3)
-    return {"p50": float(np.percentile(ts, 50)), "p99": float(np.percentile(ts, 99))}
+def latency_ms(path: Path) -> dict:
+    """Single-window latency on one intra-op thread, the edge box's setting (edge.bench measures it the same way)."""
+    return bench.window_latency(path, OrtConfig(intra_op_threads=1), n=400)
 
 
 def build_and_write(args) -> dict:
@@ -49,7 +42,7 @@ def build_and_write(args) -> dict:
     for kind in ("fp32", "dynamic", "static"):
         decoded = pl.detect_all(exp0[kind], val0)
         rep = evaluate.score_decoded(decoded, truth0)
-        variants[kind] = {"decoded": decoded, "report": rep, "latency_ms": latency_ms(exp0[kind], calib0[:1]),
+        variants[kind] = {"decoded": decoded, "report": rep, "latency_ms": latency_ms(exp0[kind]),
                           "bytes": exp0[kind].stat().st_size}
     # Ship the faster int8 variant unless the other is clearly more accurate (> 0.01 Jaccard on validation).
     fast, slow = sorted(("dynamic", "static"), key=lambda k: variants[k]["latency_ms"]["p50"])

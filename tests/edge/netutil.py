@@ -13,3 +13,15 @@ def free_port() -> int:
 
 def endpoint() -> str:
     return f"tcp/127.0.0.1:{free_port()}"
+
+
+def wait_until(pred, timeout: float = 5.0) -> bool:
+    """Poll `pred` until it holds or `timeout` seconds pass (network tests wait on real delivery, never sleep blind)."""
+    import time
+
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if pred():
+            return True
+        time.sleep(0.02)
+    return False

@@ -6,7 +6,7 @@ import zenoh
 
 from edge import bus, wire
 from edge.errors import GesturelinkError
-from tests.edge.netutil import endpoint
+from tests.edge.netutil import endpoint, wait_until
 
 
 def _pair():
@@ -15,14 +15,6 @@ def _pair():
     b = bus.open_session(bus.ZenohConfig(connect=[ep]))
     return a, b
 
-
-def _wait(pred, timeout=5.0):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(0.02)
-    return False
 
 
 def test_two_peers_on_loopback_exchange_through_a_bounded_inbox():
@@ -34,7 +26,7 @@ def test_two_peers_on_loopback_exchange_through_a_bounded_inbox():
         time.sleep(0.3)  # let the declarations propagate
         for i in range(10):
             pub.put(json.dumps({"i": i}))
-        assert _wait(lambda: inbox.queue.full())
+        assert wait_until(lambda: inbox.queue.full())
         time.sleep(0.2)
         got = inbox.drain()
         assert len(got) == 4 and inbox.drops == 6  # full queue: drops counted, the transport never blocks

@@ -10,16 +10,12 @@ import zenoh
 from edge import bus, wire
 from edge.runtime.config import load_config
 from edge.runtime.loop import run
-from tests.edge.netutil import endpoint
+from tests.edge.netutil import endpoint, wait_until as _wait_until
 
 
-def _wait(pred, timeout=10.0):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(0.02)
-    return False
+def wait_until(pred, timeout=10.0):  # the runtime needs a moment to load its model and declare everything
+    return _wait_until(pred, timeout)
+
 
 
 def test_liveliness_status_and_scores_seen_from_another_session(tiny_model, sequence):
@@ -39,17 +35,17 @@ def test_liveliness_status_and_scores_seen_from_another_session(tiny_model, sequ
             worker = threading.Thread(target=lambda: results.append(run(cfg, stop)))
             worker.start()
             try:
-                assert _wait(lambda: alive.queue.qsize() > 0), "no liveliness token appeared"
+                assert wait_until(lambda: alive.queue.qsize() > 0), "no liveliness token appeared"
                 key, _, kind = alive.get()
                 assert key == "gesturelink/c1/s1/alive" and kind == zenoh.SampleKind.PUT
-                assert _wait(lambda: any(r["counters"].get("windows", 0) > 0 for r in
+                assert wait_until(lambda: any(r["counters"].get("windows", 0) > 0 for r in
                                          bus.query_json(other, wire.stations_key("c1", "status"), 1.0)))
                 reply = wire.decode(wire.StatusReply, json.dumps(bus.query_json(other, "gesturelink/c1/s1/status")[0]))
                 assert reply.component == "edge" and reply.id == "s1" and reply.model_id == "tiny-test-0"
                 assert len(reply.model_sha256) == 64 and reply.uptime_s > 0
                 assert {"frames", "windows", "events", "drops", "resets"} <= set(reply.counters)
                 assert {"infer", "window", "lag"} <= set(reply.latency_ms)
-                assert _wait(lambda: scores.queue.qsize() >= 3)
+                assert wait_until(lambda: scores.queue.qsize() >= 3)
                 first = wire.decode(wire.WindowScores, scores.get()[1])
                 assert len(first.probabilities) == 18 and abs(sum(first.probabilities) - 1) < 1e-3
             finally:
@@ -57,5 +53,5 @@ def test_liveliness_status_and_scores_seen_from_another_session(tiny_model, sequ
                 worker.join(10)
             assert not worker.is_alive() and results and not results[0].interrupted
             # the token is undeclared on shutdown: the other session sees it go
-            assert _wait(lambda: any(k == zenoh.SampleKind.DELETE for _, _, k in alive.drain()))
+            assert wait_until(lambda: any(k == zenoh.SampleKind.DELETE for _, _, k in alive.drain()))
             assert bus.query_json(other, "gesturelink/c1/s1/status", 0.5) == []
