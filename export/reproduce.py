@@ -32,6 +32,7 @@ def reproduce(data: Path, out: Path, runs: Path, epochs: int = 16) -> dict:
     cv_runs = [Path(c.out) for c in cv]
     final = runs / "all"
     log.info("training the shipped model on every sequence -> %s", final)
-    train(TrainConfig(data=str(data), out=str(final), fold=-1, epochs=epochs))
+    # one thread, as the shipped run was trained: the same arithmetic order, the same weights
+    train(TrainConfig(data=str(data), out=str(final), fold=-1, epochs=epochs, threads=1))
     args = argparse.Namespace(data=str(data), cv=cv_runs, final=final, out=out, report=runs / "pipeline.json")
     return card.build_and_write(args)
