@@ -36,6 +36,13 @@ class ZenohConfig(Config):
     )
 
 
+def zenoh_flags(mode: str | None, connect: list[str] | None, listen: list[str] | None,
+                config_file: Path | None) -> dict[str, Any]:
+    """The transport flags every command shares (as in zenoh-python's examples), as dotted config overrides."""
+    return {"zenoh.mode": mode, "zenoh.connect": connect or None, "zenoh.listen": listen or None,
+            "zenoh.config_file": str(config_file) if config_file else None}
+
+
 def zenoh_config(cfg: ZenohConfig) -> zenoh.Config:
     """A zenoh.Config from our model (JSON5 values, so every insert is `json.dumps`-ed)."""
     if cfg.config_file is not None:

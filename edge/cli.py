@@ -254,7 +254,7 @@ def run(
 
     flags = {"cell": cell, "station": station, "model": str(model) if model else None,
              "publish.scores": scores, "publish.wait_for_subscriber_s": wait, "inference.intra_op_threads": threads,
-             **rc.source_flags(source, input, speed, hand, seed), **rc.zenoh_flags(mode, connect, listen, zenoh_config)}
+             **rc.source_flags(source, input, speed, hand, seed), **_bus_flags(mode, connect, listen, zenoh_config)}
     cfg = rc.load_config(config, flags)
     _interrupt_on_stop()
     result = run_loop(cfg)
@@ -284,6 +284,12 @@ def record(
     _interrupt_on_stop()
     counts = record_source(src, out, duration_s=duration, max_frames=frames)
     typer.echo(f"{out}: {counts['frames']} frames ({counts['no_hand']} without a hand) in {counts['wall_s']:.1f} s")
+
+
+def _bus_flags(mode, connect, listen, zenoh_config) -> dict:
+    from edge.bus import zenoh_flags
+
+    return zenoh_flags(mode, connect, listen, zenoh_config)
 
 
 def _interrupt_on_stop() -> None:
@@ -319,11 +325,6 @@ def _controller_config(path: Optional[Path], flags: dict):
     return load(ControllerConfig, path, flags, section="controller")
 
 
-def _zenoh_flags(mode, connect, listen, zenoh_config) -> dict:
-    return {"zenoh.mode": mode, "zenoh.connect": connect or None, "zenoh.listen": listen or None,
-            "zenoh.config_file": str(zenoh_config) if zenoh_config else None}
-
-
 @app.command()
 def controller(
     cell: Optional[str] = _CELL,
@@ -345,7 +346,7 @@ def controller(
     --action-log runs/actions.jsonl
     """
     cfg = _controller_config(config, {"cell": cell, "cobot": cobot, "robot.gui": gui,
-                                      **_zenoh_flags(mode, connect, listen, zenoh_config)})
+                                      **_bus_flags(mode, connect, listen, zenoh_config)})
     from edge.controller.service import serve  # after the config: a config error needs no physics engine
 
     _interrupt_on_stop()
@@ -422,7 +423,7 @@ def keyboard(
     from edge.controller import keyboard as kb
 
     cfg = load(kb.KeyboardConfig, config, {"cell": cell, "station": station, "cobot": cobot, "linger_s": linger,
-                                           **_zenoh_flags(mode, connect, listen, zenoh_config)}, section="keyboard")
+                                           **_bus_flags(mode, connect, listen, zenoh_config)}, section="keyboard")
     _interrupt_on_stop()
     sent = kb.run(cfg, kb.keys_from(script), echo=typer.echo)
     typer.echo(f"{sent} commands sent")

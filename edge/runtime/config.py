@@ -96,9 +96,3 @@ def source_flags(source: str | None, input: Path | None, speed: float | None, ha
     return {"source.type": source, "source.input": str(input) if input else None, "source.speed": speed,
             "source.hand": hand, "source.seed": seed}
 
-
-def zenoh_flags(mode: str | None, connect: list[str] | None, listen: list[str] | None,
-                zenoh_config: Path | None) -> dict[str, Any]:
-    """The shared transport flags (as in zenoh-python's examples) as dotted overrides."""
-    return {"zenoh.mode": mode, "zenoh.connect": connect or None, "zenoh.listen": listen or None,
-            "zenoh.config_file": str(zenoh_config) if zenoh_config else None}
