@@ -33,7 +33,7 @@ def build_and_write(args) -> dict:
     # The validation figure: the first CV model, exported and quantized, run by the shipped pipeline on its split.
     net0, info0 = runs[0]
     val0 = [seqs[i] for i in info0["val_ids"]]
-    calib0 = pl.calibration_windows(net0, [seqs[i] for i in info0["train_ids"]])
+    calib0 = pl.calibration_windows(net0, [seqs[i] for i in info0["train_ids"] if i in seqs])
     work = Path(args.report).parent / "export-fold0"
     exp0 = pl.export_models(net0, info0, folds[0]["alpha"], decoder, work, "fold0", calib0, {"role": "validation"})
     truth0 = {s.id: s.intervals for s in val0}
@@ -52,7 +52,7 @@ def build_and_write(args) -> dict:
     # trained on all 108 has no validation windows of its own to learn them on.
     net_f, info_f = pl.load_run(args.final) if args.final else runs[0]
     alpha = np.mean([f["alpha"] for f in folds], axis=0) if args.final else folds[0]["alpha"]
-    all_train = [seqs[i] for i in info_f["train_ids"]]
+    all_train = [seqs[i] for i in info_f["train_ids"] if i in seqs]  # real ones: calibrate on real hands
     calib = pl.calibration_windows(net_f, all_train)
     exp = pl.export_models(net_f, info_f, alpha, decoder, work / "final", "gesture", calib,
                            {"role": "shipped", "thresholds_from": "mean alpha(C) of the CV folds" if args.final
@@ -127,7 +127,10 @@ def render(s: dict, variants: dict, cv: dict, ship: str) -> str:
               "", "## Splits", ""]
     for k, ids in enumerate(s["val_ids"]):
         lines.append(f"- fold {k} validation ({len(ids)} sequences, id % 4 == {k}): {', '.join(map(str, ids))}")
-    lines += [f"- shipped model trained on {len(s['final_train_ids'])} sequences", "",
+    real = [i for i in s["final_train_ids"] if i < 10_000]
+    extra = len(s["final_train_ids"]) - len(real)
+    lines += [f"- shipped model trained on {len(real)} SHREC'21 sequences"
+              + (f" and {extra} synthetic ones (edge.synth, ids from 10001)" if extra else ""), "",
               "## Validation (fold 0), official SHREC'21 protocol, the shipped pipeline frame by frame", "", head]
     for k in ("fp32", "dynamic", "static"):
         v = s["validation_fold0"][k]

@@ -25,12 +25,14 @@ from export.dataset import IGNORE, AugmentConfig, LabelRule
 from export.model import GestureNet, ModelConfig, count_macs
 
 log = logging.getLogger("export.train")
+EXTRA_ID_OFFSET = 10_000  # extra sequences' ids in provenance: 10001, 10002, ... never clash with SHREC'21's 1-180
 
 
 @dataclass
 class TrainConfig:
     data: str = "data/training_set"
     val_data: str = ""  # validate on this folder's split instead of `data`'s (then every `data` sequence trains)
+    extra_data: str = ""  # more training sequences (e.g. synthetic hands), never used for validation
     out: str = "runs/train"
     folds: int = 4  # validation = sequences with id % folds == fold
     fold: int = 0  # -1: train on every sequence (the shipped model), with a fixed epoch count
@@ -111,6 +113,10 @@ def train(cfg: TrainConfig) -> dict:
         train_ids, val_ids = dataset.split(ids, cfg.folds, cfg.fold) if cfg.fold >= 0 else (ids, [])
         train_seqs = [s for s in seqs if s.id in set(train_ids)]
         val_seqs = [s for s in seqs if s.id in set(val_ids)]
+    if cfg.extra_data:
+        extra = [dataset.Sequence(EXTRA_ID_OFFSET + s.id, s.frames, s.intervals) for s in dataset.load(cfg.extra_data)]
+        train_seqs = train_seqs + extra
+        train_ids = list(train_ids) + [s.id for s in extra]
     net = GestureNet(cfg.model)
     params = sum(p.numel() for p in net.parameters())
     log.info("model: %d parameters, %.1f M multiply-adds per window", params, count_macs(cfg.model) / 1e6)
