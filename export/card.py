@@ -43,11 +43,11 @@ def build_and_write(args) -> dict:
         rep = evaluate.score_decoded(decoded, truth0)
         variants[kind] = {"decoded": decoded, "report": rep, "latency_ms": latency_ms(exp0[kind]),
                           "bytes": exp0[kind].stat().st_size}
-    # Ship the faster int8 variant unless the other is clearly more accurate (> 0.01 Jaccard on validation).
-    fast, slow = sorted(("dynamic", "static"), key=lambda k: variants[k]["latency_ms"]["p50"])
-    ship = slow if variants[slow]["report"].jaccard > variants[fast]["report"].jaccard + 0.01 else fast
     agreement0 = {k: pl.event_agreement(variants["fp32"]["decoded"], variants[k]["decoded"])
                   for k in ("dynamic", "static")}
+    # Ship the int8 variant that stays closest to fp32 (events identical on validation): a gain in one split's
+    # Jaccard from a variant that moves many events is noise we would be shipping. Ties go to the faster one.
+    ship = max(("dynamic", "static"), key=lambda k: (round(agreement0[k], 2), -variants[k]["latency_ms"]["p50"]))
     # The shipped model: trained on every sequence; its thresholds are the folds' mean alpha(C), since a model
     # trained on all 108 has no validation windows of its own to learn them on.
     net_f, info_f = pl.load_run(args.final) if args.final else runs[0]
@@ -123,7 +123,7 @@ def render(s: dict, variants: dict, cv: dict, ship: str) -> str:
              "## Files", "", "| file | bytes | sha256 |", "|---|---|---|"]
     for name, f in s["files"].items():
         lines.append(f"| {name} | {f['bytes']:,} | `{f['sha256']}` |")
-    lines += ["", f"`gesture.int8.onnx` is the {ship} int8 variant (the faster one, unless the other is > 0.01 Jaccard better).",
+    lines += ["", f"`gesture.int8.onnx` is the {ship} int8 variant (the one whose validation events agree most with fp32).",
               "", "## Splits", ""]
     for k, ids in enumerate(s["val_ids"]):
         lines.append(f"- fold {k} validation ({len(ids)} sequences, id % 4 == {k}): {', '.join(map(str, ids))}")
