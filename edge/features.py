@@ -63,6 +63,11 @@ def window_features(frame_feats: np.ndarray) -> np.ndarray:
     return out
 
 
+def windows_at(frame_feats: np.ndarray, ends, window: int) -> np.ndarray:
+    """(N, W, 20, 9) model inputs of the windows ending at the 1-based frames `ends` of one stream's features."""
+    return window_features(np.stack([frame_feats[e - window : e] for e in ends]))
+
+
 def window_ends(num_frames: int, window: int, stride: int) -> np.ndarray:
     """1-based last frames of the windows a stream of `num_frames` yields: the first once `window` frames are in,
     then every `stride` frames. The runtime's ring buffer and the offline evaluator both follow this schedule."""

@@ -31,15 +31,6 @@ def alpha_thresholds(probs: dict, labels: dict) -> np.ndarray:
     return alpha
 
 
-def quantile_thresholds(probs: dict, labels: dict, q: float) -> np.ndarray:
-    """A calibrated alternative: the q-quantile of the probabilities of correctly predicted windows of C."""
-    out = np.zeros(len(vocabulary.CLASSES), dtype=np.float32)
-    for c in range(NO):
-        vals = np.concatenate([p[(p.argmax(1) == c) & (labels[sid] == c), c] for sid, (p, _) in probs.items()])
-        out[c] = float(np.quantile(vals, q)) if len(vals) else 0.5
-    return out
-
-
 def to_submission(decoded: dict[int, list[DecodedGesture]]) -> Annotations:
     seqs = {sid: tuple(sorted(Interval(g.start, g.end, g.label) for g in gs)) for sid, gs in decoded.items()}
     return Annotations("decoded", seqs)

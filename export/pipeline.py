@@ -14,7 +14,6 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from edge import shrec
 from edge.decoder import DecoderConfig
 from edge.detect import detect_sequence
 from edge.model import OnnxModel, OrtConfig
@@ -112,7 +111,7 @@ def calibration_windows(net: GestureNet, seqs: list[dataset.Sequence], n: int = 
     for s in seqs:
         if s.id in by_seq:
             ff = features.frame_features(s.frames)
-            out.append(features.window_features(np.stack([ff[e - W : e] for e in by_seq[s.id]])))
+            out.append(features.windows_at(ff, by_seq[s.id], W))
     return np.concatenate(out)
 
 

@@ -91,7 +91,7 @@ def window_probs(net: GestureNet, frames: np.ndarray, stride: int, batch: int = 
     out = []
     for k in range(0, len(ends), batch):
         e = ends[k : k + batch]
-        x = features.window_features(np.stack([ff[j - W : j] for j in e]))
+        x = features.windows_at(ff, e, W)
         out.append(torch.softmax(net(torch.from_numpy(x)), dim=-1).numpy())
     return np.concatenate(out), ends
 

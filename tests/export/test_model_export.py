@@ -56,7 +56,7 @@ def test_detect_on_a_stream_equals_the_decoder_fed_window_by_window(tiny):
     streamed = detect_sequence(model, frames)
     ff = features.frame_features(frames)
     ends = features.window_ends(len(frames), contract.window, contract.stride)
-    windows = features.window_features(np.stack([ff[e - contract.window : e] for e in ends]))
+    windows = features.windows_at(ff, ends, contract.window)
     batch = decode_windows(model.infer(windows), ends, model.thresholds, contract.window, contract.decoder)
     key = lambda gs: [(g.label, g.start, g.end, g.reported_frame) for g in gs]  # noqa: E731
     assert len(streamed) >= 2 and key(streamed) == key(batch)

@@ -3,7 +3,6 @@ the status queryable, per-window scores, and everything undeclared on shutdown."
 
 import json
 import threading
-import time
 
 import zenoh
 
