@@ -26,6 +26,10 @@ METADATA_KEY = "gesturelink"
 CONTRACT_VERSION = 1
 INPUT_NAME = "windows"
 OUTPUT_NAME = "probabilities"
+# A streaming model's graph (contract kind "stream"): one stride of frames in, with the cached tokens of the frames
+# before them, the window's probabilities and the new frames' tokens out (export.model.StreamStep).
+STREAM_INPUTS = ("frames", "cache", "palm")
+STREAM_OUTPUTS = ("probabilities", "tokens")
 MAX_WINDOW = 1000  # frames: 20 s at 50 Hz, ten times the longest SHREC'21 gesture
 Probability = Annotated[float, Field(ge=0.0, le=1.0)]
 # The shipped models are package data: edge/models is the checkout's models/ (a link), and in a wheel the files
@@ -51,6 +55,9 @@ class ModelContract(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
     contract_version: Literal[1] = CONTRACT_VERSION
+    kind: Literal["window", "stream"] = Field("window", description="window: a whole window in, its probabilities "
+                                              "out; stream: `stride` new frames and the cached tokens in")
+    token_dim: int = Field(0, ge=0, le=4096, description="stream: width of a frame's cached token")
     model_id: str = Field(min_length=1, max_length=128, description="as every GestureEvent carries it (wire: 128)")
     input_name: str = INPUT_NAME
     input_shape: list[int | str] = Field(description="['batch', window, joints, channels]")
@@ -79,6 +86,12 @@ class ModelContract(BaseModel):
                 raise InputError(path, f"model metadata {what} {theirs!r} does not match this runtime's {ours!r}")
         if len(self.thresholds) != len(self.classes):
             raise InputError(path, f"{len(self.thresholds)} thresholds for {len(self.classes)} classes")
+        if self.kind == "stream":
+            if self.token_dim < 1:
+                raise InputError(path, "a stream model needs its token width", field="metadata token_dim")
+            if self.window % self.stride:
+                raise InputError(path, f"stride {self.stride} does not divide the window {self.window}: the "
+                                       "stream's steps would not land on the window schedule", field="metadata stride")
 
 
 def file_sha256(path: str | Path) -> str:
@@ -130,29 +143,45 @@ class OnnxModel:
                  self.contract.frame_rate_hz, cfg.intra_op_threads)
 
     def infer(self, windows: np.ndarray) -> np.ndarray:
-        """(B, W, 20, 9) float32 window features -> (B, 18) probabilities."""
+        """(B, W, 20, 9) float32 window features -> (B, 18) probabilities (a window model)."""
         return self.session.run([self.contract.output_name], {self.contract.input_name: windows})[0]
+
+    def step(self, frames: np.ndarray, cache: np.ndarray, palm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One stride of a stream model: frames (1, S, 20, 9) per-frame features of the S newest frames, cache
+        (1, W, d) the tokens of the W frames before them, palm (1, W, 3) channels 6-8 of the window's frames ->
+        probabilities (1, 18) of the window ending at the newest frame, and the new frames' tokens (1, S, d)."""
+        probs, tokens = self.session.run(list(STREAM_OUTPUTS), dict(zip(STREAM_INPUTS, (frames, cache, palm))))
+        return probs, tokens
 
 
 def check_graph(path: str | Path, session: ort.InferenceSession, contract: ModelContract) -> None:
-    """Refuse, at load and before anything is declared on the bus, a graph that disagrees with its own contract:
-    one input `windows` float32 [batch, window, 20, 9] and one output `probabilities` float32 [batch, classes].
-    Without this a wrong window fails inside ORT at the first inference, and an extra output is silently ignored."""
-    expected_in = [contract.window, len(contract.joints), features.CHANNELS]
-    expected_out = [len(contract.classes)]
-    for kind, args, name, dims in (("input", session.get_inputs(), contract.input_name, expected_in),
-                                   ("output", session.get_outputs(), contract.output_name, expected_out)):
+    """Refuse, at load and before anything is declared on the bus, a graph that disagrees with its own contract.
+    A window model: one input `windows` float32 [batch, window, 20, 9], one output `probabilities` float32
+    [batch, classes]. A stream model: inputs frames [1, stride, 20, 9], cache [1, window, d], palm [1, window, 3];
+    outputs probabilities [1, classes], tokens [1, stride, d]. Without this a wrong window fails inside ORT at the
+    first inference, and an extra output is silently ignored."""
+    J, C, W, d = len(contract.joints), features.CHANNELS, contract.window, contract.token_dim
+    if contract.kind == "window":
+        expect = {"input": {contract.input_name: ["batch", W, J, C]},
+                  "output": {contract.output_name: ["batch", len(contract.classes)]}}
+    else:
+        S = contract.stride
+        expect = {"input": dict(zip(STREAM_INPUTS, ([1, S, J, C], [1, W, d], [1, W, 3]))),
+                  "output": dict(zip(STREAM_OUTPUTS, ([1, len(contract.classes)], [1, S, d])))}
+    for kind, args in (("input", session.get_inputs()), ("output", session.get_outputs())):
         names = [a.name for a in args]
-        if names != [name]:
-            raise InputError(path, f"graph {kind}s {names} do not match the contract's [{name!r}]")
-        arg = args[0]
-        if arg.type != "tensor(float)":
-            raise InputError(path, f"graph {kind} {name!r} is {arg.type}, the contract says tensor(float)")
-        shape = list(arg.shape)
-        if len(shape) != len(dims) + 1 or [d if isinstance(d, int) else None for d in shape[1:]] != dims:
-            raise InputError(path, f"graph {kind} {name!r} has shape {shape}, the contract says "
-                                   f"['batch', {', '.join(map(str, dims))}]", field=f"metadata {kind}_shape"
-                             if kind == "input" else "metadata classes")
+        if names != list(expect[kind]):
+            raise InputError(path, f"graph {kind}s {names} do not match the contract's {list(expect[kind])}")
+        for arg in args:
+            dims = expect[kind][arg.name]
+            if arg.type != "tensor(float)":
+                raise InputError(path, f"graph {kind} {arg.name!r} is {arg.type}, the contract says tensor(float)")
+            got = [d if isinstance(d, int) else "batch" for d in arg.shape]
+            if len(got) != len(dims) or got[1:] != dims[1:]:  # the leading (batch) axis may be fixed or free
+                field = ("metadata input_shape" if kind == "input" else "metadata classes") \
+                    if contract.kind == "window" else "metadata window, stride, token_dim"
+                raise InputError(path, f"graph {kind} {arg.name!r} has shape {list(arg.shape)}, the contract says "
+                                       f"{dims}", field=field)
 
 
 def contract_json(contract: ModelContract) -> str:

@@ -4,6 +4,11 @@ Window labelling (a window is W consecutive frames): it is gesture C when C's fr
 `cover` of the gesture (the window holds nearly all of a short gesture) or at least `fill` of the window (a long
 gesture fills it). It is "no gesture" when no gesture reaches `ambiguous` of either measure. In between it is left
 out of training: a window holding a third of a TAP is neither a TAP nor clearly not one.
+
+A static gesture is a hand shape, visible in a few frames: a window is also static C once its last `static_tail`
+frames are all inside C, so a held shape is learned (and reported) about 0.25 s after it starts instead of once it
+fills half the window; a window with half that many of its last frames in C is left out. The rule looks at the
+window's end only: a static gesture that has ended still needs `fill` of the window, as before.
 """
 
 from __future__ import annotations
@@ -32,6 +37,7 @@ class LabelRule:
     cover: float = 0.7  # fraction of the gesture inside the window
     fill: float = 0.5  # fraction of the window inside the gesture
     ambiguous: float = 0.25  # below this on both measures, the window is clearly "no gesture"
+    static_tail: int = 12  # frames: a window whose last 12 frames (0.24 s) are inside a static gesture is that gesture
 
 
 def load(folder: str | Path) -> list[Sequence]:
@@ -61,20 +67,25 @@ def window_labels(intervals, num_frames: int, ends: np.ndarray, window: int, rul
         inside = np.clip(np.minimum(ends, iv.end) - np.maximum(starts, iv.start) + 1, 0, None)
         measure = np.maximum(inside / iv.frames, inside / window)
         strong = (inside / iv.frames >= rule.cover) | (inside / window >= rule.fill)
+        weak = measure >= rule.ambiguous
+        if rule.static_tail and vocabulary.category(iv.label) is vocabulary.Category.STATIC:
+            tail = np.clip(ends - np.maximum(starts, iv.start) + 1, 0, None) * (ends <= iv.end)  # last frames in C
+            strong |= tail >= rule.static_tail
+            weak |= tail >= rule.static_tail // 2
         take = strong & (measure > best)
         labels[take] = vocabulary.class_index(iv.label)
         best = np.where(take, measure, best)
-        weak = ~strong & (measure >= rule.ambiguous) & (labels == vocabulary.NO_GESTURE_INDEX)
+        weak = ~strong & weak & (labels == vocabulary.NO_GESTURE_INDEX)
         labels[weak] = IGNORE
     return labels
 
 
 @dataclass(frozen=True)
 class AugmentConfig:
-    yaw_deg: float = 25.0  # rotation about the vertical: operators stand at different angles to the sensor
-    tilt_deg: float = 10.0  # pitch and roll
+    yaw_deg: float = 35.0  # rotation about the vertical: operators stand at different angles to the sensor
+    tilt_deg: float = 25.0  # pitch and roll: a sensor pitched on its mount (the card checks +-30 yaw, +-20 tilt)
     speed: tuple[float, float] = (0.8, 1.25)  # time scaling: people perform at different speeds
-    noise_m: float = 0.0015  # per-joint sensor jitter, metres
+    noise_m: float = 0.0035  # per-joint sensor jitter, metres: each copy draws its sd from 0 to this
     scale: tuple[float, float] = (0.85, 1.15)  # hand size, about the palm
 
 
@@ -103,7 +114,7 @@ def augment(seq: Sequence, rng: np.random.Generator, cfg: AugmentConfig) -> tupl
     i1 = np.minimum(i0 + 1, T - 1)
     w = (t - i0)[:, None, None].astype(np.float32)
     pos = pos[i0] * (1 - w) + pos[i1] * w
-    pos += rng.normal(0, cfg.noise_m, pos.shape).astype(np.float32)
+    pos += rng.normal(0, rng.uniform(0, cfg.noise_m), pos.shape).astype(np.float32)
     scale = (new_T - 1) / max(T - 1, 1)
     intervals = tuple(
         shrec.Interval(max(1, int(round((iv.start - 1) * scale)) + 1), max(1, int(round((iv.end - 1) * scale)) + 1),

@@ -3,7 +3,14 @@ across time, global pooling and a classifier over the 17 gestures plus "no gestu
 
 One token per frame: the graph convolution runs on every frame, its joint features are flattened into the frame's
 token, and attention runs over the W frame tokens (the public reference code of this family attends across joints
-within a frame instead; that is the bug this design avoids). A window costs ~7 M multiply-adds.
+within a frame instead; that is the bug this design avoids). A window costs ~19 M multiply-adds.
+
+Streaming (`ModelConfig.streaming`, the default): the graph convolution sees only what belongs to its own frame (the
+hand's shape and its joints' velocities, channels 0-5), and the palm trajectory relative to the window's last frame
+(channels 6-8) enters each token through a linear map after it. A frame's token then never changes while the frame
+is in the window, so a live stream computes it once per frame and caches it, and only the temporal encoder runs at
+every stride (`StreamStep`). `streaming=False` is the first release's network, where the trajectory went through the
+graph convolution and every window had to be computed whole.
 """
 
 from __future__ import annotations
@@ -29,6 +36,7 @@ class ModelConfig:
     ffn: int = 128  # feed-forward width (2 x d_model keeps the encoder cheap on 2 cores)
     dropout: float = 0.1
     classes: int = len(vocabulary.CLASSES)
+    streaming: bool = True  # frame tokens independent of the window (see the module docstring)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -82,9 +90,11 @@ class GestureNet(nn.Module):
         super().__init__()
         self.cfg = cfg
         adjacency = torch.from_numpy(skeleton.hop_partitions(cfg.max_hop)).transpose(1, 2).contiguous()
-        widths = (cfg.in_channels,) + tuple(cfg.gcn_channels)
+        widths = (gcn_inputs(cfg),) + tuple(cfg.gcn_channels)
         self.gcn = nn.ModuleList(SpatialGraphConv(adjacency, a, b) for a, b in zip(widths[:-1], widths[1:]))
         self.token = nn.Linear(skeleton.NUM_JOINTS * widths[-1], cfg.d_model)
+        # the palm trajectory's way into the token; no bias, so W (palm_t - palm_last) = W palm_t - W palm_last
+        self.trajectory = nn.Linear(TRAJ_CHANNELS, cfg.d_model, bias=False) if cfg.streaming else None
         self.pos = nn.Parameter(torch.zeros(1, cfg.window, cfg.d_model))
         self.blocks = nn.ModuleList(Block(cfg) for _ in range(cfg.layers))
         self.ln = nn.LayerNorm(cfg.d_model)
@@ -94,13 +104,49 @@ class GestureNet(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """(B, W, 20, 9) window features -> (B, 18) logits."""
         B, T, V, C = x.shape
-        z = x.reshape(B * T, V, C)
+        if not self.cfg.streaming:
+            z = x.reshape(B * T, V, C)
+            for layer in self.gcn:
+                z = layer(z)  # (B*T, V, C')
+            return self.temporal(self.token(z.reshape(B, T, -1)))
+        tokens = self.frame_tokens(x.reshape(B * T, V, C)).reshape(B, T, -1)
+        return self.temporal(tokens + self.trajectory(x[:, :, 0, TRAJ]))  # channels 6-8 are the same for every joint
+
+    def frame_tokens(self, frames: torch.Tensor) -> torch.Tensor:
+        """(N, 20, 9) per-frame features -> (N, d) tokens; streaming networks only (they ignore channels 6-8)."""
+        z = frames[..., :FRAME_CHANNELS]
         for layer in self.gcn:
-            z = layer(z)  # (B*T, V, C')
-        z = self.token(z.reshape(B, T, -1)) + self.pos  # (B, T, d): one token per frame
+            z = layer(z)
+        return self.token(z.flatten(1))
+
+    def temporal(self, tokens: torch.Tensor) -> torch.Tensor:
+        """(B, W, d) tokens with their trajectory term -> (B, 18) logits: the encoder across time, pooling, head."""
+        z = tokens + self.pos
         for block in self.blocks:
             z = block(z)
         return self.head(self.ln(z.mean(dim=1)))  # global average pooling over time
+
+
+class StreamStep(nn.Module):
+    """One stride of the streaming path, as its ONNX graph runs it: the `stride` newest frames' features are
+    encoded into tokens, appended to the cached tokens of the frames before them, and the encoder runs over the
+    window. Inputs: frames (1, S, 20, 9) per-frame features (channels 6-8 the palm in hand units, not yet made
+    relative), cache (1, W, d) the previous W frames' tokens, palm (1, W, 3) every window frame's palm (the S new
+    ones last). Outputs: probabilities (1, 18) and tokens (1, S, d), which the caller appends to its cache."""
+
+    def __init__(self, net: GestureNet):
+        super().__init__()
+        if not net.cfg.streaming:
+            raise ValueError("this network computes whole windows only (streaming=False)")
+        self.net = net
+
+    def forward(self, frames: torch.Tensor, cache: torch.Tensor, palm: torch.Tensor):
+        S = frames.shape[1]
+        new = self.net.frame_tokens(frames[0]).unsqueeze(0)  # (1, S, d)
+        tokens = torch.cat([cache[:, S:], new], dim=1)  # (1, W, d)
+        traj = palm - palm[:, -1:]
+        probs = torch.softmax(self.net.temporal(tokens + self.net.trajectory(traj)), dim=-1)
+        return probs, new
 
 
 class Probabilities(nn.Module):
@@ -114,12 +160,24 @@ class Probabilities(nn.Module):
         return torch.softmax(self.net(x), dim=-1)
 
 
-def count_macs(cfg: ModelConfig) -> int:
-    """Multiply-adds of one window (matmuls only; norms and activations are small beside them)."""
+TRAJ = slice(6, 9)  # the palm-trajectory channels of features.frame_features
+TRAJ_CHANNELS = 3
+FRAME_CHANNELS = 6  # what a streaming network's graph convolution sees: shape and velocity
+
+
+def gcn_inputs(cfg: ModelConfig) -> int:
+    return FRAME_CHANNELS if cfg.streaming else cfg.in_channels
+
+
+def count_macs(cfg: ModelConfig, stream_frames: int | None = None) -> int:
+    """Multiply-adds of one window (matmuls only; norms and activations are small beside them). With
+    `stream_frames` = S: one streaming step, where only S frames go through the graph convolution."""
     V, T, d = skeleton.NUM_JOINTS, cfg.window, cfg.d_model
+    F_ = T if stream_frames is None else stream_frames
     K = cfg.max_hop + 1
-    widths = (cfg.in_channels,) + tuple(cfg.gcn_channels)
-    macs = sum(T * (K * V * V * a + V * K * a * b + (V * a * b if a != b else 0)) for a, b in zip(widths, widths[1:]))
-    macs += T * V * widths[-1] * d
+    widths = (gcn_inputs(cfg),) + tuple(cfg.gcn_channels)
+    macs = sum(F_ * (K * V * V * a + V * K * a * b + (V * a * b if a != b else 0))
+               for a, b in zip(widths, widths[1:]))
+    macs += F_ * V * widths[-1] * d + (T * TRAJ_CHANNELS * d if cfg.streaming else 0)
     per_block = T * d * 3 * d + 2 * T * T * d + T * d * d + 2 * T * d * cfg.ffn
     return macs + cfg.layers * per_block + d * cfg.classes
