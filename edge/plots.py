@@ -1,10 +1,9 @@
 """The pictures people look at, drawn with pillow alone (the `plots` extra; no plotting stack on any box):
 
     score --plot OUT.png        the 18 x 18 confusion matrix and per-class bars (correct, missed, misclassified, FP)
-    benchmark --plot OUT.png    the per-window latency histogram of each model and thread setting
 
-Both take the JSON their command writes (`Report.to_json()`, the benchmark's figures), so a picture never shows
-something the numbers do not.
+It takes the JSON the command writes (`Report.to_json()`), so a picture never shows something the numbers do not.
+The benchmark's pictures (edge.bench.plots) are drawn with the same pens.
 """
 
 from __future__ import annotations
@@ -63,29 +62,4 @@ def score_plot(report: dict, out: Path) -> Path:
     for k, (name, colour) in enumerate(COLOURS.items()):
         d.rectangle((x0 + k * 100, height - 24, x0 + k * 100 + 10, height - 14), fill=colour)
         d.text((x0 + k * 100 + 14, height - 26), name.replace("_", " "), fill=INK)
-    return _save(img, out)
-
-
-def latency_plot(figures: dict, out: Path) -> Path:
-    """One histogram per model and setting (ms per single-window inference), p50 and p99 marked."""
-    panels = [(f"{m}, {k}", figures[m][k]) for m in figures["models"] for k in ("1 thread", "2 threads, no spinning")]
-    pw, ph, pad = 520, 150, 30
-    img = Image.new("RGB", (pw + 2 * pad, len(panels) * (ph + pad) + pad), PAPER)
-    d = ImageDraw.Draw(img)
-    for p, (title, fig) in enumerate(panels):
-        hist = fig["histogram"]
-        x0, y0 = pad, pad + p * (ph + pad)
-        edges, counts = hist["edges_ms"], hist["counts"]
-        lo, hi, peak = edges[0], edges[-1], max(counts) or 1
-        scale = pw / (hi - lo) if hi > lo else 1.0
-        d.text((x0, y0 - 16), f"{title}: p50 {fig['p50']:.2f} ms, p99 {fig['p99']:.2f} ms, n {fig['n']}", fill=INK)
-        d.line((x0, y0 + ph, x0 + pw, y0 + ph), fill=INK)
-        for c, a, b in zip(counts, edges[:-1], edges[1:]):
-            h = int((ph - 10) * c / peak)
-            d.rectangle((x0 + (a - lo) * scale, y0 + ph - h, x0 + (b - lo) * scale - 1, y0 + ph), fill=(90, 110, 190))
-        for q, colour in (("p50", (46, 139, 87)), ("p99", (200, 80, 60))):
-            x = x0 + (min(max(fig[q], lo), hi) - lo) * scale
-            d.line((x, y0, x, y0 + ph), fill=colour, width=2)
-        d.text((x0, y0 + ph + 2), f"{lo:.2f} ms", fill=INK)
-        d.text((x0 + pw - 60, y0 + ph + 2), f"{hi:.2f} ms", fill=INK)
     return _save(img, out)

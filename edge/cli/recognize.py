@@ -106,29 +106,40 @@ def train(
 
 @app.command()
 def benchmark(
-    out: Path = typer.Option(Path("runs/benchmark.json"), "--out", help="where the figures are written (JSON)"),
-    model: Optional[list[Path]] = typer.Option(None, "--model", help="ONNX model(s) to measure (default: the "
-                                               "shipped fp32 and int8; the recognizer and live loop use the last)"),
-    windows: int = typer.Option(2000, "--windows", min=10, help="timed single-window inferences per setting"),
-    frames: int = typer.Option(5000, "--frames", min=10, help="frames pushed through the recognizer"),
-    live: float = typer.Option(10.0, "--live-seconds", min=0, help="s of the paced 120 fps live loop (0: skip)"),
-    plot: Optional[Path] = typer.Option(None, "--plot", help="also draw the latency histograms to this PNG"),
+    out: Path = typer.Option(Path("runs/benchmark.json"), "--out", help="the figures (JSON); the Markdown table "
+                             "(.md) and the pictures (.png, -hist.png, -e2e.png) go beside it"),
+    quick: bool = typer.Option(False, "--quick", help="under a minute: 300 calls per variant, 1000 frames, a 3 s "
+                               "live loop, one CROSS/OK pair end to end, torch on 1 thread"),
+    model: Optional[list[Path]] = typer.Option(None, "--model", help="ONNX model(s) to measure (default: every "
+                                               "shipped models/gesture*.onnx); the live loop and end to end use "
+                                               "the shipped int8 model when measured, else the last"),
+    windows: Optional[int] = typer.Option(None, "--windows", min=10, help="timed calls per variant (2000)"),
+    frames: Optional[int] = typer.Option(None, "--frames", min=0, help="frames pushed through the recognizer "
+                                         "per model (5000)"),
+    live: Optional[float] = typer.Option(None, "--live-seconds", min=0, help="s of the paced 120 fps live loop "
+                                         "(10; 0: skip)"),
+    e2e_pairs: Optional[int] = typer.Option(None, "--e2e-pairs", min=0, max=50, help="CROSS/OK pairs performed end "
+                                            "to end through the router, controller and runtime processes (4; 0: "
+                                            "skip)"),
 ) -> None:
-    """Latency of the models and the recognizer on this machine (printed and written as JSON).
+    """The shipped models side by side with what a user would pick instead, one run: per call (torch eager where
+    torch imports, ORT fp32 and int8 on 1 and 2 threads), the recognizer per frame, the published method and this
+    box's arithmetic limit, the live loop, end to end over a loopback router, and the validation figures.
 
-    Example: gesturelink benchmark --out runs/benchmark.json
+    Example: gesturelink benchmark --quick --out runs/benchmark-quick.json
     """
-    from edge import bench
+    from edge.bench.run import BenchConfig, run, steps
 
-    models = tuple(model) if model else bench.SHIPPED
-    with _progress(len(models) + 1 + (live > 0)) as step:
-        figures = bench.run(out, models, windows, frames, live, progress=step)
-    typer.echo(bench.format_figures(figures))
-    typer.echo(f"\nwritten to {out}")
-    if plot is not None:
-        from edge import plots  # pillow: the plots extra
+    given = {"out": out, "models": model, "calls": windows, "frames": frames, "live_s": live,
+             "e2e_pairs": e2e_pairs}
+    given = {k: v for k, v in given.items() if v is not None}
+    cfg = BenchConfig.quick(**given) if quick else BenchConfig(**given)
+    with _progress(steps(cfg)) as step:
+        figures = run(cfg, progress=step)
+    from edge.bench.report import markdown
 
-        typer.echo(f"drawn to {plots.latency_plot(figures, plot)}")
+    typer.echo(markdown(figures))
+    typer.echo("\nwritten: " + ", ".join(figures["written"].values()))
 
 
 @app.command()

@@ -50,15 +50,19 @@ def performed(intervals: tuple[Interval, ...]) -> tuple[Performed, ...]:
 
 def write(script: ScriptConfig, path: Path) -> Performance:
     """Synthesize the script and write it as a recording (every frame present, stamped from 0 us)."""
-    s = synth.scripted(script.labels, gaps_s=script.gaps_s, seed=script.seed)
-    source = {"type": "synthetic", "scripted": script.labels, "gaps_s": script.gaps_s, "seed": script.seed}
+    return write_labels(script.labels, script.gaps_s, script.seed, path)
+
+
+def write_labels(labels: list[str], gaps_s: float | list[float], seed: int, path: Path) -> Performance:
+    """Any gestures in this order (edge.synth.scripted: `gaps_s` before each and after the last), as a recording."""
+    s = synth.scripted(labels, gaps_s=gaps_s, seed=seed)
+    source = {"type": "synthetic", "scripted": labels, "gaps_s": gaps_s, "seed": seed}
     with recording.RecordingWriter(path, recording.make_header(source, FRAME_RATE_HZ)) as writer:
         for i, frame in enumerate(s.frames):
             writer.write(Sample(i * FRAME_US, frame, 0.0))
     perf = Performance(path, performed(s.intervals), _at_s(len(s.frames)))
     log.info("Wrote the performance to %s: %s over %.1f s (seed %d)", path,
-             ", ".join(f"{g.label} {g.start_s:.2f}-{g.end_s:.2f} s" for g in perf.gestures), perf.duration_s,
-             script.seed)
+             ", ".join(f"{g.label} {g.start_s:.2f}-{g.end_s:.2f} s" for g in perf.gestures), perf.duration_s, seed)
     return perf
 
 

@@ -48,6 +48,9 @@ class RunResult:
     wall_s: float
     interrupted: bool = False
     events: list[wire.GestureEvent] = field(default_factory=list)
+    # per event, in the same order: when the sensor frame that completed it arrived (wall clock, Unix us), so a
+    # subscriber in another process can tell the time the frames took (algorithmic) from compute and transport
+    arrivals_us: list[int] = field(default_factory=list)
 
     def summary(self) -> str:
         c = self.counters
@@ -60,7 +63,7 @@ class RunResult:
         """What `run --json` writes: the summary's figures, the stage timings and every gesture published."""
         return {"model_id": self.model_id, "model_sha256": self.model_sha256, "wall_s": round(self.wall_s, 3),
                 "interrupted": self.interrupted, "counters": self.counters, "latency_ms": self.latency_ms,
-                "events": [json.loads(e.to_bytes()) for e in self.events]}
+                "events": [json.loads(e.to_bytes()) for e in self.events], "event_arrival_us": self.arrivals_us}
 
 
 def load_model(cfg: RuntimeConfig) -> OnnxModel:
@@ -116,6 +119,8 @@ class Loop:
                          "sensor_lost": 0, "no_sensor": 0}  # no_sensor: 1 from a lost device until frames return
         self.mirrored = False  # the frames come from a mirrored left hand (edge.frames): LEFT and RIGHT swap back
         self.events: list[wire.GestureEvent] = []
+        self.arrivals_us: list[int] = []  # the frame arrival behind each kept event (RunResult.arrivals_us)
+        self._arrival_s = 0.0  # time.monotonic() when the sample being processed arrived
         self.seq = 0  # per station, from 0 at every start; the liveliness token tells a controller we restarted
         self.started = time.monotonic()
         self._status_at = 0.0
@@ -154,6 +159,7 @@ class Loop:
     def step(self, sample: Sample) -> None:
         """One sensor frame: resample, recognize every model frame it completes, publish what that decides."""
         self.counters["samples"] += 1
+        self._arrival_s = sample.arrival_s
         self.station.health.frame(sample.has_hand)  # the heartbeat stops if we get stuck inside this frame
         if self.cfg.publish.hand and sample.time_us >= self._hand_due_us:
             with self.timer.section("hand"):
@@ -222,6 +228,7 @@ class Loop:
             self.counters["events"] += 1
             if len(self.events) < KEEP_EVENTS:
                 self.events.append(msg)
+                self.arrivals_us.append(time.time_ns() // 1000 - round((time.monotonic() - self._arrival_s) * 1e6))
             log.info("Published %s #%d on '%s': score %.3f >= threshold %.3f, onset frame %d, reported at %d",
                      msg.label, msg.seq, self.station.keys["gesture"], msg.score, msg.threshold, msg.onset_frame,
                      msg.detection_frame)
@@ -262,7 +269,7 @@ class Loop:
 
     def result(self, interrupted: bool) -> RunResult:
         return RunResult(self.contract.model_id, self.model.sha256, self._counters(), self.timer.summary_ms(),
-                         time.monotonic() - self.started, interrupted, list(self.events))
+                         time.monotonic() - self.started, interrupted, list(self.events), list(self.arrivals_us))
 
 
 def _prob(p: float) -> float:

@@ -1,0 +1,151 @@
+"""The benchmark's one run: every measurement in order, one at a time (each alone on the box), then the figures
+written as JSON, the Markdown table beside it and the pictures (the plots extra).
+
+    figures = run(BenchConfig(quick=True))        # runs/benchmark.json, runs/benchmark.md, runs/benchmark*.png
+"""
+
+from __future__ import annotations
+
+import datetime
+import importlib.util
+import json
+import logging
+import os
+import platform
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import onnxruntime as ort
+from pydantic import Field
+
+from edge.bench import e2e, limit, report
+from edge.bench.variant import Variant, measure
+from edge.config import Config
+from edge.model import DEFAULT_MODEL, SHIPPED_MODELS, OnnxModel
+
+log = logging.getLogger(__name__)
+
+PUBLISHED_MS = 89.0  # Caputo et al., SHREC'21: the reference method's time per window, as published (not measured)
+QUICK = {"calls": 300, "frames": 1000, "live_s": 3.0, "e2e_pairs": 1, "torch_threads": [1]}
+
+
+def shipped_models() -> list[Path]:
+    """Every model file shipped: the stream and window graphs, fp32 and int8."""
+    return sorted(SHIPPED_MODELS.glob("gesture*.onnx"))
+
+
+class BenchConfig(Config):
+    out: Path = Field(Path("runs/benchmark.json"), description="the figures; the .md and .png files go beside it")
+    models: list[Path] = Field(default_factory=shipped_models, description="model files, each measured as its "
+                               "contract's kind runs it (window: per window; stream: per step)")
+    calls: int = Field(2000, ge=10, description="timed calls per variant")
+    frames: int = Field(5000, ge=0, description="frames pushed through the recognizer per model (0: none)")
+    live_s: float = Field(10.0, ge=0, description="s of the live loop against a paced 120 fps replay (0: none)")
+    e2e_pairs: int = Field(4, ge=0, le=50, description="CROSS/OK pairs performed end to end (0: none)")
+    threads: list[int] = Field(default_factory=lambda: [1, 2], description="ORT intra-op threads per variant")
+    torch_threads: list[int] = Field(default_factory=lambda: [1, 2], description="torch eager rows' threads "
+                                     "(only where torch imports; [] for none)")
+    matmul_n: int = Field(512, ge=64, le=4096, description="N of the N x N matrix products the limit is rated on")
+
+    @classmethod
+    def quick(cls, **kw: Any) -> "BenchConfig":
+        return cls(**(QUICK | kw))
+
+
+def steps(cfg: BenchConfig) -> int:
+    """How many times `run` calls `progress` (the CLI's bar)."""
+    torch = len(cfg.torch_threads) * sum(1 for p in cfg.models if OnnxModel(p).contract.quantization == "fp32")
+    return 1 + len(cfg.models) * len(cfg.threads) + torch + (cfg.live_s > 0) + (cfg.e2e_pairs > 0)
+
+
+def run(cfg: BenchConfig, progress: Callable[[str], None] = lambda step: None) -> dict[str, Any]:
+    started = datetime.datetime.now(datetime.timezone.utc)
+    fig: dict[str, Any] = {"machine": machine(), "started_utc": started.isoformat(timespec="seconds"),
+                           "settings": json.loads(cfg.model_dump_json()), "models": [p.name for p in cfg.models]}
+    progress("matrix-product rate")
+    fig["limit"] = {"matmul": limit.matmul_rate(cfg.matmul_n), "models": {}}
+    contracts = {p: OnnxModel(p).contract for p in cfg.models}
+    for path, c in contracts.items():
+        macs = limit.graph_macs(path)
+        fig["limit"]["models"][path.name] = {
+            "kind": c.kind, "stride": c.stride, "macs": macs, "macs_metadata": c.training.get("macs"),
+            "limit_ms": 2 * macs / (fig["limit"]["matmul"]["gflops_best"] * 1e9) * 1e3}
+    fig["rows"] = []
+    for path in cfg.models:
+        for threads in cfg.threads:
+            progress(f"{path.name}: ORT, {threads} thread(s)")
+            v = Variant(engine="ort", model=path, threads=threads, calls=cfg.calls,
+                        frames=cfg.frames if threads == cfg.threads[0] else 0)
+            fig["rows"].append(_row(v, path, measure(v)))
+    if cfg.torch_threads and importlib.util.find_spec("torch") and importlib.util.find_spec("export"):
+        for path in [p for p, c in contracts.items() if c.quantization == "fp32"]:
+            for threads in cfg.torch_threads:
+                progress(f"{path.name}: torch eager, {threads} thread(s)")
+                v = Variant(engine="torch", model=path, threads=threads, calls=cfg.calls)
+                fig["rows"].append(_row(v, path, measure(v)))
+    else:
+        fig["torch"] = "no torch row: torch does not import here (the train extra)"
+    live = DEFAULT_MODEL if DEFAULT_MODEL in cfg.models else cfg.models[-1]
+    if cfg.live_s > 0:
+        from edge.runtime import bench as runtime_bench
+
+        progress(f"{live.name}: live loop, {cfg.live_s:g} s")
+        fig["live loop"] = runtime_bench.run(live, duration_s=cfg.live_s)
+    fig["end_to_end"] = _end_to_end(cfg, live, contracts[live].frame_rate_hz, progress)
+    fig["validation"] = {p.name: c.training.get("validation") for p, c in contracts.items()}
+    fig["published_ms"] = PUBLISHED_MS
+    fig["machine"]["load_average_end"] = _load()
+    write(cfg.out, fig)
+    return fig
+
+
+def _row(v: Variant, path: Path, got: dict[str, Any]) -> dict[str, Any]:
+    engine = "torch eager" if v.engine == "torch" else "ORT"
+    precision = "int8" if str(got.get("quantization", "")).startswith("int8") else "fp32"
+    threads = f"{v.threads} thread" + ("s, no spinning" if v.threads > 1 else "")
+    return {"name": f"{path.name}: {engine} {precision}, {threads}", "model": path.name, "engine": v.engine,
+            "precision": precision, "threads": v.threads, "bytes": path.stat().st_size} | got
+
+
+def _end_to_end(cfg: BenchConfig, model: Path, rate_hz: float, progress) -> dict[str, Any]:
+    if cfg.e2e_pairs == 0:
+        return {"skipped": "not asked for (--e2e-pairs 0)"}
+    if importlib.util.find_spec("pybullet") is None:
+        return {"skipped": "the controller's simulated cell needs the cell extra (pybullet)"}
+    progress(f"{model.name}: end to end, {cfg.e2e_pairs} CROSS/OK pair(s)")
+    work = cfg.out.with_name(cfg.out.stem + "-e2e")  # the recording, the run summary, the logs
+    return e2e.run(model, work, e2e.EndToEndConfig(pairs=cfg.e2e_pairs), rate_hz, echo=log.info)
+
+
+def machine() -> dict[str, Any]:
+    return {"cpus": os.cpu_count(), "platform": platform.platform(), "processor": _cpu_name(),
+            "python": platform.python_version(), "onnxruntime": ort.__version__, "numpy": np.__version__,
+            "load_average_start": _load()}
+
+
+def _cpu_name() -> str:
+    try:
+        with open("/proc/cpuinfo") as f:
+            return next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
+    except (OSError, StopIteration):
+        return platform.processor() or platform.machine()
+
+
+def _load() -> list[float] | None:
+    return [round(x, 2) for x in os.getloadavg()] if hasattr(os, "getloadavg") else None
+
+
+def write(out: Path, fig: dict[str, Any]) -> dict[str, Path]:
+    """The JSON, the Markdown table and (with pillow) the pictures; the paths written."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(fig, indent=1) + "\n")
+    written = {"json": out, "markdown": out.with_suffix(".md")}
+    written["markdown"].write_text(report.markdown(fig) + "\n")
+    if importlib.util.find_spec("PIL") is not None:
+        from edge.bench import plots
+
+        written |= plots.draw(fig, out)
+    fig["written"] = {k: str(v) for k, v in written.items()}
+    return written
