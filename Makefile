@@ -1,7 +1,7 @@
 # gesturelink: every target sets itself up (a .venv made on first use, then reused).
 #   make demo        the whole system on one machine: router, controller + simulated cell, edge runtime, display
 #   make test        the test suite (what CI runs)
-#   make benchmark   latency figures, printed and written to runs/benchmark.json
+#   make benchmark   the models side by side, end to end too: runs/benchmark.json, .md and .png (under 5 minutes)
 #   make soak        the whole pipeline for MINUTES (10) at real time: nothing lost, RSS bounded (runs/soak/)
 #   make train       reproduce the shipped model from the SHREC'21 training set
 #   make data        unpack ../shared/data/shrec21-training.tar.xz into data/ (git-ignored)
@@ -69,7 +69,7 @@ test: $(VENV)/.train $(VENV)/.display data browser
 screenshots: $(VENV)/.display browser
 	GESTURELINK_SCREENSHOTS=docs $(BIN)/python -m pytest -q tests/edge/display/test_browser.py
 
-benchmark: $(VENV)/.edge
+benchmark: $(VENV)/.cell  # the cell extra: the controller end to end, pillow for the pictures; torch rows with .train
 	$(BIN)/gesturelink benchmark --out runs/benchmark.json
 
 soak: $(VENV)/.cell  # not part of `make test`: it runs for MINUTES at real time; the cell extra: controller, soak.png

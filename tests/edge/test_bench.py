@@ -1,0 +1,80 @@
+"""`gesturelink benchmark --quick` as a user runs it: every row of the table is there, measured by the real parts
+(ONNX Runtime in its own processes, the router, controller and runtime processes end to end). Timings are never
+asserted on: they vary with the box and its load."""
+
+from __future__ import annotations
+
+import copy
+import importlib.util
+import json
+import subprocess
+import sys
+
+import pytest
+
+from edge.bench import report
+from edge.bench.run import shipped_models
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    out = tmp_path_factory.mktemp("bench") / "benchmark.json"
+    r = subprocess.run([sys.executable, "-m", "edge.cli", "benchmark", "--quick", "--windows", "50", "--frames",
+                        "200", "--live-seconds", "1", "--out", str(out)], capture_output=True, text=True,
+                       timeout=240)
+    assert r.returncode == 0, r.stderr[-2000:]
+    return out, r.stdout, json.loads(out.read_text())
+
+
+def test_quick_has_every_row(quick):
+    out, printed, fig = quick
+    names = [p.name for p in shipped_models()]
+    assert fig["models"] == names
+    for name in names:  # ORT on 1 and 2 threads, per model, each measured as its contract's kind runs it
+        rows = [r for r in fig["rows"] if r["model"] == name and r["engine"] == "ort"]
+        assert sorted(r["threads"] for r in rows) == [1, 2] and all("error" not in r for r in rows)
+        assert all(r["p50"] <= r["p95"] <= r["p99"] and r["peak_rss_mb"] > 0 and r["load_ms"] > 0 for r in rows)
+        assert rows[0]["recognizer"]["per_frame"]["n"] == 200
+        assert fig["limit"]["models"][name]["macs"] > 1e6  # counted from the graph
+        assert f"{name}: ORT" in printed
+    if importlib.util.find_spec("torch"):
+        assert any(r["engine"] == "torch" and "error" not in r for r in fig["rows"])
+        assert "torch eager fp32, 1 thread" in printed
+    assert fig["limit"]["matmul"]["gflops_best"] > 0
+    for line in ("published method (Caputo et al., SHREC'21): quoted, not measured", "| window | 89 |",
+                 "*limit for", "inference inside the live loop"):
+        assert line in printed
+    assert (out.with_suffix(".md")).read_text().strip() == printed.split("\nwritten: ")[0].strip()
+    for suffix in ("", "-hist", "-e2e"):
+        assert out.with_name(f"benchmark{suffix}.png").stat().st_size > 1000
+
+
+def test_quick_end_to_end_times_each_gesture_through_the_processes(quick):
+    _, printed, fig = quick
+    e = fig["end_to_end"]
+    assert e["performed"] == ["CROSS", "OK"] and e["bus"] == {"gaps": 0, "duplicates": 0}
+    assert e["recognised"] >= 1 and all(s.startswith("stopped by SIGINT") or s.startswith("had exited with status 0")
+                                        for s in e["processes"].values())
+    for ev in e["events"]:  # each measured point comes after the frame that completed the gesture, in order
+        assert 0 < ev["published_ms"] <= ev["at_subscriber_ms"]
+        if ev["command"] is not None:
+            assert ev["published_ms"] <= ev["command_issued_ms"] <= ev["command_at_subscriber_ms"]
+        assert ev["algorithmic_ms"] > 0
+    assert "the decoder's estimated onset to the frame it reported at" in printed
+
+
+def test_validation_figures_print_beside_speed(quick):
+    _, printed, fig = quick
+    for name, val in fig["validation"].items():
+        if not val:
+            assert f"no validation figures in {name}" in printed
+    fig = copy.deepcopy(fig)  # the shape the shipping step writes into contract.training["validation"]
+    row = {"model": "gesture.int8.onnx", "stride": 1, "quantization": "int8", "fold": 0, "detection_rate": 0.975,
+           "false_positive_rate": 0.02, "jaccard": 0.95,
+           "reaction_ms": {"static": {"p50": 380.0, "p90": 520.0}, "coarse": {"p50": 120.0, "p90": 260.0},
+                           "fine": {"p50": 140.0, "p90": 280.0}}}
+    first = fig["models"][0]
+    fig["validation"][first] = {"rows": [row]}
+    text = report.markdown(fig)
+    assert "| gesture.int8.onnx | 1 | int8 | 0 | 0.975 | 0.020 | 0.950 | 380 / 520 | 120 / 260 | 140 / 280 |" in text
+    assert f"no validation figures in {first}" not in text
