@@ -16,8 +16,9 @@ import onnx
 import torch
 
 from edge import features, skeleton, vocabulary
-from edge.model import INPUT_NAME, METADATA_KEY, OUTPUT_NAME, ModelContract, OnnxModel, OrtConfig, contract_json
-from export.model import GestureNet, Probabilities
+from edge.model import (INPUT_NAME, METADATA_KEY, OUTPUT_NAME, STREAM_INPUTS, STREAM_OUTPUTS, ModelContract,
+                        OnnxModel, OrtConfig, contract_json)
+from export.model import GestureNet, Probabilities, StreamStep, count_macs
 from export.strip import strip_nodes
 
 log = logging.getLogger(__name__)
@@ -35,8 +36,13 @@ def git_revision() -> str:
 
 
 def make_contract(net: GestureNet, model_id: str, stride: int, alpha, thresholds, decoder, training: dict,
-                  quantization: str = "fp32") -> ModelContract:
+                  quantization: str = "fp32", kind: str = "window") -> ModelContract:
+    """The contract of a window model (a whole window in) or a stream model (kind "stream": `stride` new frames
+    and the cached tokens in, see export.model.StreamStep)."""
+    macs = count_macs(net.cfg, stride if kind == "stream" else None)
     return ModelContract(
+        kind=kind,
+        token_dim=net.cfg.d_model if kind == "stream" else 0,
         model_id=model_id,
         input_shape=["batch", net.cfg.window, skeleton.NUM_JOINTS, features.CHANNELS],
         classes=list(vocabulary.CLASSES),
@@ -48,7 +54,7 @@ def make_contract(net: GestureNet, model_id: str, stride: int, alpha, thresholds
         thresholds=[float(t) for t in thresholds],
         alpha=[float(a) for a in alpha],
         decoder=decoder,
-        training=training,
+        training={"macs": macs, "architecture": net.cfg.to_dict()} | training,
         quantization=quantization,
     )
 
@@ -67,9 +73,18 @@ def write_metadata(path: str | Path, contract: ModelContract) -> None:
 
 
 def export_fp32(net: GestureNet, path: str | Path, contract: ModelContract) -> Path:
-    """Export softmax(net) with a dynamic batch axis at opset 18, then attach the contract."""
+    """Export softmax(net) with a dynamic batch axis at opset 18 (a stream contract: one StreamStep, static
+    shapes), then attach the contract."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    if contract.kind == "stream":
+        W, S, d = net.cfg.window, contract.stride, net.cfg.d_model
+        example = (torch.zeros(1, S, skeleton.NUM_JOINTS, features.CHANNELS), torch.zeros(1, W, d),
+                   torch.zeros(1, W, 3))
+        torch.onnx.export(StreamStep(net).eval(), example, str(path), input_names=list(STREAM_INPUTS),
+                          output_names=list(STREAM_OUTPUTS), opset_version=OPSET, dynamo=True, external_data=False)
+        write_metadata(path, contract)
+        return path
     wrapped = Probabilities(net).eval()
     example = torch.zeros(2, net.cfg.window, skeleton.NUM_JOINTS, features.CHANNELS)
     batch = torch.export.Dim("batch", min=1, max=4096)
@@ -109,6 +124,22 @@ def quantize_static(fp32: Path, out: Path, contract: ModelContract, calibration:
            activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8, per_channel=False)
     write_metadata(out, contract.model_copy(update={"quantization": "int8-static-qdq-matmul"}))
     return out
+
+
+def stream_probs(model: OnnxModel, frame_feats: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A stream model run over one stream's (T, 20, 9) per-frame features as the live recognizer runs it (one
+    step per stride, the token cache carried along): the probabilities of the windows it completes and their
+    1-based end frames, the same schedule as features.window_ends."""
+    from edge.recognizer import StreamState
+
+    state = StreamState(model)
+    probs, ends = [], []
+    for t in range(len(frame_feats)):
+        p = state.push(frame_feats[t])
+        if p is not None:
+            probs.append(p)
+            ends.append(t + 1)
+    return np.asarray(probs), np.asarray(ends)
 
 
 def parity_torch_vs_ort(net: GestureNet, path: Path, windows: np.ndarray) -> float:
