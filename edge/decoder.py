@@ -27,12 +27,12 @@ NO = vocabulary.NO_GESTURE_INDEX
 
 class DecoderConfig(Config):
     threshold_scale: float = Field(1.0, gt=0, le=1.5, description="lambda: thresholds are lambda x alpha(C)")
-    smoothing: int = Field(1, ge=1, le=8, description="causal moving average over this many windows' probabilities")
+    smoothing: int = Field(1, ge=1, le=40, description="causal moving average over this many windows' probabilities")
     open_windows: dict[str, int] = Field(
         default_factory=lambda: {"static": 2, "coarse": 1, "fine": 1},
         description="consecutive deciding windows before a gesture is reported, per category",
     )
-    close_windows: int = Field(2, ge=1, le=20, description="windows not deciding the gesture before it closes")
+    close_windows: int = Field(2, ge=1, le=100, description="windows not deciding the gesture before it closes")
 
     @field_validator("open_windows")
     @classmethod
@@ -41,10 +41,29 @@ class DecoderConfig(Config):
         for cat, n in v.items():
             if cat not in known:
                 raise ValueError(f"unknown category {cat!r}; known: {', '.join(sorted(known))}")
-            if not 1 <= n <= 20:
-                raise ValueError(f"{cat}: {n} windows; 1 to 20")
+            if not 1 <= n <= 100:
+                raise ValueError(f"{cat}: {n} windows; 1 to 100")
         return v
-    onset_shift: int = Field(0, ge=-200, le=200, description="frames added to the first window's start -> onset")
+
+    onset_shift: int | dict[str, int] = Field(
+        0, description="frames added to the first window's start -> onset (one number, or one per category: a "
+                       "static shape is reported from its window's last frames, a motion once most of it is in)")
+
+    @field_validator("onset_shift")
+    @classmethod
+    def _shifts(cls, v: int | dict[str, int]) -> int | dict[str, int]:
+        known = {c.value for c in vocabulary.Category} - {"none"}
+        for cat, n in (v.items() if isinstance(v, dict) else [("onset_shift", v)]):
+            if isinstance(v, dict) and cat not in known:
+                raise ValueError(f"unknown category {cat!r}; known: {', '.join(sorted(known))}")
+            if not -200 <= n <= 200:
+                raise ValueError(f"{cat}: {n} frames; -200 to 200")
+        return v
+
+    def shift_for(self, category: str) -> int:
+        s = self.onset_shift
+        return s.get(category, 0) if isinstance(s, dict) else s
+
     offset_shift: int = Field(0, ge=-200, le=200, description="frames taken off the last window's end -> offset")
 
 
@@ -146,10 +165,10 @@ class Decoder:
         c = self._candidate
         self._candidate = (d.index, c[1] + 1, c[2]) if c and c[0] == d.index else (d.index, 1, end_frame)
         index, count, first_end = self._candidate
-        need = self.cfg.open_windows.get(vocabulary.category(d.label).value, 1)
-        if count < need:
+        cat = vocabulary.category(d.label).value
+        if count < self.cfg.open_windows.get(cat, 1):
             return []
-        onset = max(1, first_end - self.window + 1 + self.cfg.onset_shift)
+        onset = max(1, first_end - self.window + 1 + self.cfg.shift_for(cat))
         self._active = _Active(d.label, index, onset, end_frame, d.score, d.threshold)
         self._candidate = None
         return [DecoderEvent("onset", d.label, d.score, d.threshold, onset, end_frame)]

@@ -3,68 +3,102 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 from edge import vocabulary
-from export import pipeline as pl
+
+FIRST_RELEASE = Path(__file__).with_name("card_first_release.md")  # the first release's robustness tables, kept
 
 
-def _rates(r: dict) -> str:
-    d = r.get("delay") or {}
-    delay = f"{d['frames_median']:.0f} fr / {d['ms_median']:.0f} ms" if d.get("count") else "-"
-    return (f"{r['detection_rate']:.3f} | {r['false_positive_rate']:.3f} | {r['misclassification_rate']:.3f} | "
-            f"{r['jaccard']:.3f} | {delay}")
+def _ms(r: dict, cat: str) -> str:
+    v = r.get(cat) or {}
+    return f"{v['p50']:.0f} / {v['p90']:.0f}" if v.get("n") else "-"
 
 
-def render(s: dict, variants: dict, cv: dict, ship: str) -> str:
-    head = "| | detection | false pos. | misclass. | Jaccard | median delay |\n|---|---|---|---|---|---|"
+def _metrics(r: dict) -> str:
+    return f"{r['detection_rate']:.3f} | {r['false_positive_rate']:.3f} | {r['jaccard']:.3f}"
+
+
+def render(s: dict) -> str:
+    t, arch = s["training"], s["training"]["architecture"]
+    stream, window = s["kinds"]["stream"], s["kinds"]["window"]
     lines = ["# gesturelink gesture recognizer: model card", "",
              "S-GCN over the 20-joint hand in each frame, then a 6-layer, 8-head transformer across the frames of a",
-             "40-frame window (0.8 s at 50 Hz), mean pooling, 18-way softmax (17 SHREC'21 gestures + no gesture).",
-             f"{s['training']['params']:,} parameters, {s['training']['macs'] / 1e6:.1f} M multiply-adds per window, "
-             f"a window every {pl.STRIDE} frames.", "",
+             f"{arch['window']}-frame window (0.8 s at 50 Hz), mean pooling, 18-way softmax (17 SHREC'21 gestures + no "
+             "gesture). The graph convolution sees each frame's hand shape and joint velocities; the palm trajectory",
+             "(relative to the window's last frame) enters each frame's token linearly after it, so a frame's token",
+             "never changes while it is in the window and a live stream computes it once (`export/model.py`).",
+             f"{t['params']:,} parameters, {t['macs'] / 1e6:.1f} M multiply-adds per whole window.", "",
              "Data: SHREC'21 training set, revised annotations (Caputo et al., Computers & Graphics 99, 2021); ",
-             "sequence 64's `TAP;1135;162` repaired to 1135;1162. The test half (109-180) was never used.", "",
-             "## Files", "", "| file | bytes | sha256 |", "|---|---|---|"]
+             "sequence 64's `TAP;1135;162` repaired to 1135;1162. The test half (109-180) was never used.",
+             f"Training: {t['epochs']} epochs, augmentation `{json.dumps(t.get('augment'))}`, window labels "
+             f"`{json.dumps(t.get('rule'))}` (export/dataset.py).", "",
+             "## Files", "", "| file | kind | bytes | sha256 |", "|---|---|---|---|"]
     for name, f in s["files"].items():
-        lines.append(f"| {name} | {f['bytes']:,} | `{f['sha256']}` |")
-    lines += ["", f"`gesture.int8.onnx` is the {ship} int8 variant (the one whose validation events agree most with fp32).",
-              "", "## Splits", ""]
+        kind = "window, stride %d" % window["stride"] if "window" in name else "stream, stride %d" % stream["stride"]
+        lines.append(f"| {name} | {kind} | {f['bytes']:,} | `{f['sha256']}` |")
+    lines += ["", f"`gesture.int8.onnx` (the runtime's default) and `gesture.onnx` are stream models: every "
+              f"{stream['stride']} frame(s), the new frames go in with the cached tokens of the 39 before them "
+              "and the window's probabilities come out. `gesture.window*.onnx` are the same network as whole-window",
+              f"graphs at the published stride of {window['stride']} frames. int8: dynamic quantization of the "
+              "MatMul weights.", "", "## Splits", ""]
     for k, ids in enumerate(s["val_ids"]):
         lines.append(f"- fold {k} validation ({len(ids)} sequences, id % 4 == {k}): {', '.join(map(str, ids))}")
     real = [i for i in s["final_train_ids"] if i < 10_000]
     extra = len(s["final_train_ids"]) - len(real)
     lines += [f"- shipped model trained on {len(real)} SHREC'21 sequences"
               + (f" and {extra} synthetic ones (edge.synth, ids from 10001)" if extra else ""), "",
-              "## Validation (fold 0), official SHREC'21 protocol, the shipped pipeline frame by frame", "", head]
-    for k in ("fp32", "dynamic", "static"):
-        v = s["validation_fold0"][k]
-        lines.append(f"| {k} ({v['bytes']:,} B, {v['latency_ms']['p50']:.2f} / {v['latency_ms']['p99']:.2f} ms "
-                     f"p50/p99) | {_rates(v)} |")
+              "## Validation: official SHREC'21 protocol, the shipped pipeline frame by frame", "",
+              "Each fold's model (trained without its validation split), exported as shipped, its thresholds from",
+              "its own split, the decoder settings cross-validated for its stride, run by the Recognizer frame by",
+              "frame. Reaction, median / p90 ms over the correct detections: static from the gesture's start to its",
+              "report, dynamic (coarse and fine) from its end to its report.", "",
+              "| model | stride | precision | fold | gestures | detection | false pos. | Jaccard | static ms | "
+              "dynamic ms | coarse ms | fine ms |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in s["validation"]:
+        re_ = r["reaction_ms"]
+        lines.append(f"| {r['model']} | {r['stride']} | {r['quantization']} | {r['fold']} | {r['gestures']} | "
+                     f"{_metrics(r)} | {_ms(re_, 'static')} | {_ms(re_, 'dynamic')} | {_ms(re_, 'coarse')} | "
+                     f"{_ms(re_, 'fine')} |")
     lines += ["", "## Published thresholds alone vs our decoder (validation, window probabilities from torch)", "",
-              head]
-    for k, r in enumerate(cv["published"]):
-        lines.append(f"| fold {k}: alpha(C), one event per run of windows | {_rates(r)} |")
-    for k, r in enumerate(cv["tuned_on_other_fold"]):
-        lines.append(f"| fold {k}: our decoder, tuned on the other fold(s) | {_rates(r)} |")
-    lines += ["", f"Decoder (cross-validated, shipped in the metadata): `{json.dumps(s['decoder'])}`", "",
-              "## Per class (fold 0 validation, shipped quantization)", "",
+              "| stride | decoding | fold | detection | false pos. | Jaccard | static ms | dynamic ms |",
+              "|---|---|---|---|---|---|---|---|"]
+    for kind in ("window", "stream"):
+        cv = s["kinds"][kind]["cv"]
+        for name, key in (("alpha(C), one event per run of windows", "published"),
+                          ("our decoder, tuned on the other fold", "tuned_on_other_fold")):
+            for k, r in enumerate(cv[key]):
+                re_ = r["reaction_ms"]
+                lines.append(f"| {cv['stride']} | {name} | {k} | {_metrics(r)} | {_ms(re_, 'static')} | "
+                             f"{_ms(re_, 'dynamic')} |")
+    lines += [""]
+    for kind in ("stream", "window"):
+        k = s["kinds"][kind]
+        lines += [f"Decoder, {kind} models (stride {k['stride']}, cross-validated over {k['cv']['trials']} settings "
+                  "by coordinate ascent, shipped in the metadata):", "", f"`{json.dumps(k['decoder'])}`", ""]
+    lines += ["## Per class (fold 0 validation, stream int8)", "",
               "| class | category | n | correct | missed | misclassified | false pos. | Jaccard |",
               "|---|---|---|---|---|---|---|---|"]
-    for row in s["validation_fold0"][ship]["per_class"]:
+    row0 = next(r for r in s["validation"] if r["model"] == "stream" and r["quantization"] == "int8" and r["fold"] == 0)
+    for row in row0["per_class"]:
         jac = "-" if row["jaccard"] is None else f"{row['jaccard']:.2f}"
         lines.append(f"| {row['label']} | {vocabulary.category(row['label'])} | {row['gestures']} | {row['correct']} | "
                      f"{row['missed']} | {row['misclassified']} | {row['false_positives']} | {jac} |")
     lines += ["", "## Thresholds", "", "alpha(C), the published rule (mean probability of correctly predicted",
-              "validation windows); the runtime applies alpha(C) x `decoder.threshold_scale`.", "",
-              "| class | alpha |", "|---|---|"]
-    for name, a in zip(vocabulary.GESTURE_NAMES, s["alpha"]):
-        lines.append(f"| {name} | {a:.3f} |")
-    lines += ["", "## Parity", "",
-              f"- torch vs ORT fp32, max abs probability difference: {s['parity_max_abs_shipped']:.2e} (shipped), "
-              f"{s['parity_max_abs_fold0']:.2e} (fold 0)",
-              f"- int8 vs fp32 event agreement (fold 0 validation): dynamic {s['int8_vs_fp32_event_agreement_fold0']['dynamic']:.3f},"
-              f" static {s['int8_vs_fp32_event_agreement_fold0']['static']:.3f}",
-              f"- shipped int8 vs fp32 event agreement on the CV validation sequences: "
-              f"{s['shipped_int8_vs_fp32_event_agreement']:.3f}", "",
-              "Reproduce: `make train` (see the README for the commands it runs).", ""]
+              "validation windows, at each model's stride); the runtime applies alpha(C) x "
+              "`decoder.threshold_scale`.", "", "| class | alpha, stream | alpha, window |", "|---|---|---|"]
+    for name, a, b in zip(vocabulary.GESTURE_NAMES, stream["alpha"], window["alpha"]):
+        lines.append(f"| {name} | {a:.3f} | {b:.3f} |")
+    p = s["parity"]
+    lines += ["", "## Parity", "", f"On {p['windows']:,} windows of validation sequences {p['sequences']}, every "
+              "window at the stream stride (max absolute difference in any probability):", ""]
+    lines += [f"- {k}: {v:.2e}" for k, v in p["max_abs_probability"].items()]
+    lines += [f"- stream int8 picks the same class as stream fp32 in {p['int8_argmax_agrees_with_fp32']:.4f} of "
+              "the windows", "- int8 vs fp32 event agreement on the fold validation splits: "
+              + ", ".join(f"{kind} {', '.join(f'{a:.3f}' for a in s['kinds'][kind]['int8_vs_fp32_event_agreement'])}"
+                          for kind in ("stream", "window")), ""]
+    if FIRST_RELEASE.is_file():
+        lines += ["## The first release's robustness (its model is no longer shipped)", "",
+                  FIRST_RELEASE.read_text().rstrip("\n"), ""]
+    lines += ["Reproduce: `make train` (see the README for the commands it runs).", ""]
     return "\n".join(lines)

@@ -3,7 +3,6 @@ search over decoder settings on validation probabilities."""
 
 from __future__ import annotations
 
-import itertools
 import logging
 
 import numpy as np
@@ -53,34 +52,95 @@ def decode_all(probs: dict, thresholds: np.ndarray, window: int, cfg: DecoderCon
     return {sid: decode_windows(p, e, thresholds, window, cfg) for sid, (p, e) in probs.items()}
 
 
-GRID = {
-    "threshold_scale": [0.8, 0.9, 1.0],  # lambda x alpha(C): the plain mean sits on the edge of the correct pile-up
-    "smoothing": [2, 3, 4],
-    "static_open": [2, 3],
-    "dynamic_open": [2, 3],
-    "close_windows": [3, 4],  # a long gesture split in two costs a false positive: merging matters
-    "onset_shift": [-10, 0, 10],
-    "offset_shift": [-15, 0],  # negative: extend past the last deciding window
+# The decoder's search space, in frames (a window count is frames / stride, at least 1), so the same space serves
+# every stride. Coordinate ascent from START: each setting in turn takes its best value with the others held, until
+# a round changes nothing (at most ROUNDS); every decoding is cached, so a revisit costs nothing.
+SPACE = {
+    "threshold_scale": [0.7, 0.8, 0.9, 1.0, 1.1],  # lambda x alpha(C): the plain mean sits on the correct pile-up
+    "smoothing": [1, 5, 10, 15, 20],  # frames of causal moving average
+    "open.static": [1, 3, 5, 8, 10, 15],
+    "open.coarse": [1, 3, 5, 10],
+    "open.fine": [1, 3, 5, 10],
+    "close": [5, 10, 15, 20, 30],  # a long gesture split in two costs a false positive: merging matters
+    "shift.static": [-10, 0, 10, 20, 30],  # a static shape is reported from its window's last frames
+    "shift.coarse": [-10, 0, 10, 20],
+    "shift.fine": [-10, 0, 10, 20],
+    "offset_shift": [-15, -5, 0, 10],  # negative: extend past the last deciding window
 }
+START = {"threshold_scale": 0.9, "smoothing": 10, "open.static": 10, "open.coarse": 10, "open.fine": 10,
+         "close": 15, "shift.static": 0, "shift.coarse": 0, "shift.fine": 0, "offset_shift": 0}
+ROUNDS = 3
+# Reaction counts too: 1 s of median reaction (static: from the start; dynamic: after the end) costs 0.01 Jaccard,
+# so between two settings a few gestures apart the faster one wins.
+REACTION_WEIGHT = 0.01
+SEARCH_VERSION = 2  # part of the cached cross-validation's stamp: a changed search is not served from the cache
 
 
-def grid_configs():
-    keys = list(GRID)
-    for values in itertools.product(*(GRID[k] for k in keys)):
-        v = dict(zip(keys, values))
-        yield DecoderConfig(
-            threshold_scale=v["threshold_scale"], smoothing=v["smoothing"], close_windows=v["close_windows"],
-            open_windows={"static": v["static_open"], "coarse": v["dynamic_open"], "fine": v["dynamic_open"]},
-            onset_shift=v["onset_shift"], offset_shift=v["offset_shift"],
-        )
+def decoder_config(v: dict, stride: int) -> DecoderConfig:
+    n = lambda frames: max(1, int(round(frames / stride)))  # noqa: E731
+    cats = ("static", "coarse", "fine")
+    return DecoderConfig(threshold_scale=v["threshold_scale"], smoothing=n(v["smoothing"]), close_windows=n(v["close"]),
+                         open_windows={c: n(v[f"open.{c}"]) for c in cats},
+                         onset_shift={c: v[f"shift.{c}"] for c in cats}, offset_shift=v["offset_shift"])
 
 
-def tune(prob_sets: list[tuple[dict, dict, np.ndarray]], window: int) -> tuple[DecoderConfig, list[dict]]:
-    """Pick the decoder settings that maximise the mean objective over several (probs, truth, thresholds) sets
-    (folds). Returns the best config and every trial's scores."""
-    trials = []
-    for cfg in grid_configs():
-        scores = [objective(score_decoded(decode_all(p, thr, window, cfg), truth)) for p, truth, thr in prob_sets]
-        trials.append({"config": cfg.model_dump(), "objective": float(np.mean(scores)), "per_set": scores})
-    trials.sort(key=lambda t: -t["objective"])
-    return DecoderConfig(**trials[0]["config"]), trials
+def reaction_ms(rep: scoring.Report, decoded: dict[int, list[DecodedGesture]], frame_rate_hz: float = 50.0) -> dict:
+    """Reaction of the correct detections, per category: a static gesture from its start to its report, a dynamic
+    one (coarse, fine; and both as "dynamic") from its end to its report (negative: reported before it ended)."""
+    reported = reported_frames(decoded)
+    out: dict[str, list[float]] = {"static": [], "coarse": [], "fine": [], "dynamic": []}
+    for m in rep.matches:
+        gt, frame = m["truth"], reported.get((m["sequence"], m["prediction"]))
+        if frame is None:
+            continue
+        cat = vocabulary.category(gt.label).value
+        ms = (frame - (gt.start if cat == "static" else gt.end)) * 1000.0 / frame_rate_hz
+        out[cat].append(ms)
+        if cat != "static":
+            out["dynamic"].append(ms)
+    return {k: {"n": len(v), "p50": float(np.median(v)), "p90": float(np.percentile(v, 90))} if v else {"n": 0}
+            for k, v in out.items()}
+
+
+def objective(rep: scoring.Report, decoded: dict | None = None) -> float:
+    """What decoder tuning maximises: class-mean Jaccard (it already charges misses, mistakes and false alarms),
+    less REACTION_WEIGHT per second of median reaction (static and dynamic) when the decodings are given."""
+    if decoded is None:
+        return rep.jaccard
+    r = reaction_ms(rep, decoded)
+    slow = sum(r[k]["p50"] / 1000.0 for k in ("static", "dynamic") if r[k]["n"])
+    return rep.jaccard - REACTION_WEIGHT * slow
+
+
+def decode_all(probs: dict, thresholds: np.ndarray, window: int, cfg: DecoderConfig) -> dict:
+    return {sid: decode_windows(p, e, thresholds, window, cfg) for sid, (p, e) in probs.items()}
+
+
+def tune(prob_sets: list[tuple[dict, dict, np.ndarray]], window: int, stride: int) -> tuple[DecoderConfig, list[dict]]:
+    """The decoder settings that maximise the mean objective over several (probs, truth, thresholds) sets (folds)
+    of windows at `stride`, by coordinate ascent over SPACE. Returns the best config and every trial, best first."""
+    cache: dict[tuple, dict] = {}
+
+    def trial(v: dict) -> dict:
+        key = tuple(sorted(v.items()))
+        if key not in cache:
+            cfg = decoder_config(v, stride)
+            scores = []
+            for p, truth, thr in prob_sets:
+                decoded = decode_all(p, thr, window, cfg)
+                scores.append(objective(score_decoded(decoded, truth), decoded))
+            cache[key] = {"config": cfg.model_dump(), "frames": dict(v), "objective": float(np.mean(scores)),
+                          "per_set": scores}
+        return cache[key]
+
+    best = dict(START)
+    for _ in range(ROUNDS):
+        before = dict(best)
+        for k, values in SPACE.items():
+            scored = [(trial(best | {k: x})["objective"], -abs(values.index(x) - values.index(best[k])), x)
+                      for x in values]
+            best[k] = max(scored)[2]  # ties keep the value nearest the current one
+        if best == before:
+            break
+    trials = sorted(cache.values(), key=lambda t: -t["objective"])
+    return decoder_config(best, stride), trials

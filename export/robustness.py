@@ -143,13 +143,15 @@ def evaluate_fold(model_path: Path, val: list[dataset.Sequence]) -> dict:
     return out
 
 
-def fold_model(run: Path, seqs: dict, decoder, work: Path) -> tuple[Path, list[dataset.Sequence]]:
-    """A CV run exported as the shipped model is (fp32 -> dynamic int8), its thresholds learned on its own
-    validation split (as the card's fold-0 figure), the shipped decoder settings."""
+def fold_model(run: Path, seqs: dict, shipped: OnnxModel, work: Path) -> tuple[Path, list[dataset.Sequence]]:
+    """A CV run exported as the shipped model is (its kind and stride, fp32 -> dynamic int8), its thresholds
+    learned on its own validation split at that stride, the shipped decoder settings."""
     net, info = pl.load_run(run)
-    fold = pl.fold_set(net, info, seqs, dataset.LabelRule())
-    contract = onnx_export.make_contract(net, run.name, pl.STRIDE, fold["alpha"], fold["alpha"], decoder,
-                                         {"role": "robustness", "val_ids": info["val_ids"]})
+    c = shipped.contract
+    rule = dataset.LabelRule(**info["config"].get("rule", {}))
+    fold = pl.fold_set(net, info, seqs, rule, c.stride)
+    contract = onnx_export.make_contract(net, run.name, c.stride, fold["alpha"], fold["alpha"], c.decoder,
+                                         {"role": "robustness", "val_ids": info["val_ids"]}, kind=c.kind)
     fp32 = onnx_export.export_fp32(net, work / f"{run.name}.onnx", contract)
     return onnx_export.quantize_dynamic(fp32, work / f"{run.name}.int8.onnx", contract), [seqs[i] for i in
                                                                                            info["val_ids"]]
@@ -161,8 +163,8 @@ def render_table(result: dict) -> str:
     lines = [title, "",
              *([f"Fold models trained with {result['recipe']}; not shipped, measured to see what training for the",
                 "failing rows buys.", ""] if label else []),
-             "Each fold's model (trained without its validation sequences, exported to dynamic int8 as shipped, its",
-             "thresholds alpha(C) from its own validation split, the shipped decoder settings) on its validation",
+             "Each fold's model (trained without its validation sequences, exported as shipped: kind, stride, dynamic",
+             "int8; its thresholds alpha(C) from its own validation split, the shipped decoder settings) on its validation",
              "sequences, perturbed as `export/robustness.py` says. Pass: detection within "
              f"{TOLERANCE} of the unperturbed figure, on each fold.", "",
              "| condition | " + " | ".join(f"fold {k} det. / FP / Jaccard" for k in range(len(folds)))
@@ -203,10 +205,10 @@ def measure(data: str | Path, cv: list[Path], shipped: Path, out: Path, card: Pa
     """The table for every CV run in `cv`, written to `out` (JSON) and, given `card`, into the model card (a
     `label`led table for another training recipe goes in its own section)."""
     seqs = {s.id: s for s in dataset.load(data)}
-    decoder = OnnxModel(shipped, OrtConfig()).contract.decoder
+    model = OnnxModel(shipped, OrtConfig())
     folds, models = [], []
     for run in cv:
-        path, val = fold_model(Path(run), seqs, decoder, out.parent / "robustness-models")
+        path, val = fold_model(Path(run), seqs, model, out.parent / "robustness-models")
         log.info("fold %s: %d validation sequences, model %s", run, len(val), path)
         folds.append(evaluate_fold(path, val))
         models.append(f"{Path(run).name} ({len(val)} validation sequences)")

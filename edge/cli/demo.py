@@ -24,6 +24,8 @@ def demo(
                                           "127.0.0.1 on a free port; off: none)"),
     rehearse: bool = typer.Option(False, "--rehearse", help="only show what the model recognises in the "
                                                              "performance, offline (exit 1 if not the script)"),
+    operators: int = typer.Option(1, "--operators", min=1, max=10_000, help="with --rehearse: this many synthetic "
+                                  "operators, seeds --seed, --seed + 1, ...; prints how many were recognised exactly"),
 ) -> None:
     """The whole system on one machine, in separate processes (what `make demo` runs): a Zenoh router, the
     controller with its simulated cell, the edge runtime replaying a synthetic operator's TWO, GRAB, EXPAND, the
@@ -38,7 +40,7 @@ def demo(
     cfg = load(DemoConfig, None, {"out": str(out), "model": str(model), "script.seed": seed,
                                   "gif_copy": str(gif_copy) if gif_copy else None, "display": display})
     if rehearse:
-        raise typer.Exit(_rehearse(cfg))
+        raise typer.Exit(_rehearse(cfg) if operators == 1 else _rehearse_many(cfg, operators))
     _interrupt_on_stop()
     result = run_demo(cfg, echo=typer.echo)
     typer.echo(result.summary())
@@ -86,4 +88,25 @@ def _rehearse(cfg) -> int:
     gestures, found = performance.rehearse(cfg.model, cfg.script)
     typer.echo(performance.format_rehearsal(gestures, found))
     return 0 if performance.in_order(cfg.script.labels, found) else 1
+
+
+def _rehearse_many(cfg, operators: int) -> int:
+    """One line per operator and the count recognised exactly (the script, nothing missed, nothing extra); exit 1
+    unless every one was."""
+    from edge.demo import performance
+    from edge.demo.run import require_model
+    from edge.model import OnnxModel
+
+    require_model(cfg.model)
+    model = OnnxModel(cfg.model)
+    exact = 0
+    for seed in range(cfg.script.seed, cfg.script.seed + operators):
+        gestures, found = performance.rehearse(model, cfg.script.model_copy(update={"seed": seed}))
+        ok = performance.exactly(cfg.script.labels, found)
+        exact += ok
+        lag = ", ".join(f"{g.label} {performance.reaction_s(g, gestures):+.2f} s" for g in found)
+        typer.echo(f"operator {seed:>5}: {'exact ' if ok else 'WRONG '} {lag or 'nothing recognised'}")
+    typer.echo(f"recognised exactly for {exact} of {operators} operators (seeds {cfg.script.seed}-"
+               f"{cfg.script.seed + operators - 1}), model {cfg.model.name}")
+    return 0 if exact == operators else 1
 

@@ -12,7 +12,7 @@ import logging
 from dataclasses import dataclass
 from pathlib import Path
 
-from edge import synth
+from edge import synth, vocabulary
 from edge.decoder import DecodedGesture
 from edge.demo.config import ScriptConfig
 from edge.detect import detect_sequence
@@ -62,10 +62,27 @@ def write(script: ScriptConfig, path: Path) -> Performance:
     return perf
 
 
-def rehearse(model: Path, script: ScriptConfig) -> tuple[tuple[Performed, ...], list[DecodedGesture]]:
+def rehearse(model: Path | OnnxModel, script: ScriptConfig) -> tuple[tuple[Performed, ...], list[DecodedGesture]]:
     """The script's gestures and what the runtime's recognizer finds in the same frames, offline."""
     s = synth.scripted(script.labels, gaps_s=script.gaps_s, seed=script.seed)
-    return performed(s.intervals), detect_sequence(OnnxModel(model), s.frames)
+    return performed(s.intervals), detect_sequence(model if isinstance(model, OnnxModel) else OnnxModel(model),
+                                                   s.frames)
+
+
+def exactly(labels: list[str], found: list[DecodedGesture]) -> bool:
+    """The script recognised exactly: its gestures, in order, nothing missed and nothing extra."""
+    return [g.label for g in found] == list(labels)
+
+
+def reaction_s(found: DecodedGesture, gestures: tuple[Performed, ...]) -> float:
+    """When `found` was reported, from the performed gesture it overlaps most: after its start for a static
+    gesture, after its end for a dynamic one (negative: before it ended); nan when it overlaps none."""
+    start, end = _at_s(found.start), _at_s(found.end)
+    best = max(gestures, key=lambda g: min(end, g.end_s) - max(start, g.start_s), default=None)
+    if best is None or min(end, best.end_s) < max(start, best.start_s):
+        return float("nan")
+    static = vocabulary.category(best.label) is vocabulary.Category.STATIC
+    return _at_s(found.reported_frame) - (best.start_s if static else best.end_s)
 
 
 def format_rehearsal(gestures: tuple[Performed, ...], found: list[DecodedGesture]) -> str:
