@@ -81,3 +81,20 @@ def _gesture(label, seq):
                              category=vocabulary.category(label).value, score=0.9, threshold=0.8, onset_frame=1,
                              onset_time_us=0, detection_frame=2, detection_time_us=20_000, published_time_us=20_000,
                              model_id="m", model_sha256="0" * 64).to_bytes()
+
+
+@pytest.mark.skipif(not MODEL.is_file(), reason=f"no {MODEL} yet (make train writes it)")
+def test_rehearsing_many_operators_counts_the_exact_ones():
+    from edge.demo import performance
+    from edge.demo.config import ScriptConfig
+    from edge.model import OnnxModel
+
+    r = demo("--rehearse", "--seed", 5, "--operators", 3, "--model", MODEL, timeout=120)
+    lines = r.stdout.strip().splitlines()
+    assert [line.split(":")[0] for line in lines[:3]] == [f"operator {s:>5}" for s in (5, 6, 7)], r.stdout
+    model = OnnxModel(MODEL)  # the same verdicts as rehearsing each operator here
+    exact = [performance.exactly(["TWO", "GRAB", "EXPAND"], performance.rehearse(model, ScriptConfig(seed=s))[1])
+             for s in (5, 6, 7)]
+    assert [("exact" in line) for line in lines[:3]] == exact
+    assert lines[-1].startswith(f"recognised exactly for {sum(exact)} of 3 operators (seeds 5-7)")
+    assert r.returncode == (0 if all(exact) else 1)
