@@ -1,8 +1,9 @@
 """The benchmark's eager-PyTorch row: what a user who keeps the trained network in torch would run instead of the
 shipped ONNX file. Called by edge.bench.variant in a process of its own, and only where torch imports.
 
-The network is the shipped architecture (`ModelConfig` defaults at the file's window; for a stream file one
-StreamStep, for a window file a whole window) with fresh weights: the shipped files carry ONNX initializers, not a
+The network is the file's architecture (the contract's training["architecture"], as the exporter writes it; else
+`ModelConfig` defaults at the file's window), for a stream file one StreamStep, for a window file a whole window,
+with fresh weights: the shipped files carry ONNX initializers, not a
 torch state dict, and eager torch costs the same whatever the weights' values (no branch depends on them).
 """
 
@@ -33,7 +34,9 @@ def prepare(path: Path, threads: int) -> ModelContract:
 def eager_call(c: ModelContract, seed: int = 0) -> tuple[Callable[[], Any], dict[str, Any]]:
     """One call as the recognizer would make it (a window, or a stream step), and what it is."""
     torch.manual_seed(seed)
-    cfg = ModelConfig(window=c.window, streaming=c.kind == "stream")
+    arch = c.training.get("architecture")
+    cfg = (ModelConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in arch.items()}) if arch
+           else ModelConfig(window=c.window, streaming=c.kind == "stream"))
     net = GestureNet(cfg).eval()
     g = torch.Generator().manual_seed(seed)
     if c.kind == "stream":

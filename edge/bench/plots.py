@@ -15,6 +15,7 @@ from typing import Any
 
 from PIL import Image, ImageDraw
 
+from edge.bench.report import CATEGORIES, validation_rows
 from edge.plots import GRID, INK, PAPER, _save
 
 BAR, P95, P99, LIMIT, PUBLISHED = (90, 110, 190), (200, 160, 40), (200, 80, 60), (46, 139, 87), (120, 120, 120)
@@ -27,7 +28,7 @@ def draw(fig: dict[str, Any], out: Path) -> dict[str, Path]:
     e = fig.get("end_to_end", {})
     if e.get("events"):
         drawn["end_to_end_plot"] = _save(end_to_end(e), stem.with_name(stem.name + "-e2e.png"))
-    rows = [r for v in fig["validation"].values() if v for r in v.get("rows", [])]
+    rows, _ = validation_rows(fig["validation"])
     if rows:
         drawn["accuracy_plot"] = _save(accuracy(rows), stem.with_name(stem.name + "-accuracy.png"))
     return drawn
@@ -137,6 +138,6 @@ def accuracy(rows: list[dict[str, Any]]) -> Image.Image:
                                          ("jaccard", LIMIT))):
             d.rectangle((label_w, y + 3 + 8 * j, label_w + bw * min(1.0, r[k]), y + 9 + 8 * j), fill=colour)
         react = r.get("reaction_ms", {})
-        text = "  ".join(f"{c} {react[c]['p50']:.0f}" for c in ("static", "coarse", "fine") if react.get(c))
+        text = "  ".join(f"{c} {react[c]['p50']:.0f}" for c in CATEGORIES if "p50" in react.get(c, {}))
         d.text((label_w + bw + 20, y + 8), text, fill=INK)
     return img

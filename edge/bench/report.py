@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from typing import Any
 
+CATEGORIES = ("static", "coarse", "fine", "dynamic")  # reaction per category, as export.evaluate.reaction_ms gives it
+
 
 def markdown(fig: dict[str, Any]) -> str:
     m = fig["machine"]
@@ -46,12 +48,13 @@ def _per_call(fig: dict[str, Any]) -> list[str]:
                        f"|  |  |  |  |")
     live = fig.get("live loop")
     if live:
-        inf = live["stages_ms"].get("infer", {})
-        limit_ms = lim["models"].get(live["model"]["path"].rsplit("/", 1)[-1], {}).get("limit_ms")
-        ratio = f"{inf['p50'] / limit_ms:.1f}x" if inf and limit_ms else ""
-        out.append(f"| {live['model']['path'].rsplit('/', 1)[-1]}: inference inside the live loop (120 fps paced "
-                   f"replay, one core) | call | {_ms(inf.get('p50'))} | {_ms(inf.get('p95'))} | "
-                   f"{_ms(inf.get('p99'))} |  |  |  |  | {ratio} |")
+        inf, name = live["stages_ms"].get("infer", {}), live["model"]["path"].rsplit("/", 1)[-1]
+        model = lim["models"].get(name, {})
+        ratio = f"{inf['p50'] / model['limit_ms']:.1f}x" if inf and model else ""
+        per = ("window" if model.get("kind") == "window" else "step") if model else "call"
+        out.append(f"| {name}: inference inside the live loop ({live['sensor_hz']:g} fps paced replay, one core) | "
+                   f"{per} | {_ms(inf.get('p50'))} | {_ms(inf.get('p95'))} | {_ms(inf.get('p99'))} |  |  |  |  | "
+                   f"{ratio} |")
     window_limit = next((v["limit_ms"] for v in lim["models"].values() if v["kind"] == "window"), None)
     pub_ratio = f"{fig['published_ms'] / window_limit:.0f}x" if window_limit else ""
     out.append(f"| *published method (Caputo et al., SHREC'21): quoted, not measured* | window | "
@@ -94,23 +97,34 @@ def _end_to_end(e: dict[str, Any]) -> list[str]:
     return out
 
 
+def validation_rows(validation: dict[str, Any]) -> tuple[list[dict[str, Any]], list[str]]:
+    """The rows the model files carry (the shipping step writes a list into contract.training["validation"]; a
+    {"rows": [...]} table is read too), each once: a kind's fp32 and int8 files carry the same rows. And the files
+    that carry none."""
+    rows: dict[tuple, dict[str, Any]] = {}
+    missing = []
+    for name, val in validation.items():
+        got = val.get("rows") if isinstance(val, dict) else val
+        if not got:
+            missing.append(name)
+        for r in got or []:
+            rows.setdefault((r["model"], r["stride"], r["quantization"], r["fold"]), r)
+    return [rows[k] for k in sorted(rows, key=str)], missing
+
+
 def _accuracy(fig: dict[str, Any]) -> list[str]:
-    out = ["Accuracy beside speed: the official SHREC'21 event metrics on the validation folds, as the shipping step "
-           "wrote them into each model (contract.training['validation']):", ""]
-    rows, missing = [], []
-    for name, val in fig["validation"].items():
-        if not val or not val.get("rows"):
-            missing.append(f"no validation figures in {name}")
-            continue
-        rows += val["rows"]
+    out = ["Accuracy beside speed: the official SHREC'21 event metrics on the validation folds, from the shipped "
+           "pipeline on each fold's held-out sequences, as the shipping step wrote them into the model files; "
+           "reaction of the correct detections, static from the gesture's start, dynamic from its end:", ""]
+    rows, missing = validation_rows(fig["validation"])
     if rows:
-        out += ["| model | stride | quantization | fold | detection | false pos. | Jaccard | reaction static p50 / "
-                "p90 ms | coarse | fine |", "|---|---|---|---|---|---|---|---|---|---|"]
+        out += ["| model | stride | quantization | fold | detection | false pos. | Jaccard | reaction p50 / p90 ms: "
+                "static | coarse | fine | dynamic |", "|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in rows:
             react = r.get("reaction_ms", {})
-            cells = [f"{react[c]['p50']:.0f} / {react[c]['p90']:.0f}" if react.get(c) else ""
-                     for c in ("static", "coarse", "fine")]
+            cells = [f"{react[c]['p50']:.0f} / {react[c]['p90']:.0f}" if "p50" in react.get(c, {}) else "-"
+                     for c in CATEGORIES]
             out.append(f"| {r['model']} | {r['stride']} | {r['quantization']} | {r['fold']} | "
                        f"{r['detection_rate']:.3f} | {r['false_positive_rate']:.3f} | {r['jaccard']:.3f} | "
                        + " | ".join(cells) + " |")
-    return out + ([""] if rows and missing else []) + missing
+    return out + ([""] if rows and missing else []) + [f"no validation figures in {name}" for name in missing]

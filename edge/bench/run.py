@@ -87,7 +87,8 @@ def run(cfg: BenchConfig, progress: Callable[[str], None] = lambda step: None) -
                 fig["rows"].append(_row(v, path, measure(v)))
     else:
         fig["torch"] = "no torch row: torch does not import here (the train extra)"
-    live = DEFAULT_MODEL if DEFAULT_MODEL in cfg.models else cfg.models[-1]
+    # the live loop and end to end run what the runtime loads by default (by name: a folder of candidates too)
+    live = next((p for p in cfg.models if p.name == DEFAULT_MODEL.name), cfg.models[-1])
     if cfg.live_s > 0:
         from edge.runtime import bench as runtime_bench
 

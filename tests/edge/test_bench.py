@@ -68,13 +68,17 @@ def test_validation_figures_print_beside_speed(quick):
     for name, val in fig["validation"].items():
         if not val:
             assert f"no validation figures in {name}" in printed
-    fig = copy.deepcopy(fig)  # the shape the shipping step writes into contract.training["validation"]
-    row = {"model": "gesture.int8.onnx", "stride": 1, "quantization": "int8", "fold": 0, "detection_rate": 0.975,
-           "false_positive_rate": 0.02, "jaccard": 0.95,
-           "reaction_ms": {"static": {"p50": 380.0, "p90": 520.0}, "coarse": {"p50": 120.0, "p90": 260.0},
-                           "fine": {"p50": 140.0, "p90": 280.0}}}
-    first = fig["models"][0]
-    fig["validation"][first] = {"rows": [row]}
+    fig = copy.deepcopy(fig)  # what the shipping step writes into contract.training["validation"] (export.ship)
+    row = {"model": "stream", "stride": 1, "quantization": "int8", "fold": 0, "gestures": 108,
+           "detection_rate": 0.975, "false_positive_rate": 0.02, "jaccard": 0.95,
+           "reaction_ms": {"static": {"n": 40, "p50": 380.0, "p90": 520.0}, "coarse": {"n": 30, "p50": 120.0,
+                           "p90": 260.0}, "fine": {"n": 0}, "dynamic": {"n": 30, "p50": 120.0, "p90": 260.0}}}
+    first, *rest = fig["models"]
+    fig["validation"] = {first: [row]} | {name: None for name in rest} | {"copy.onnx": {"rows": [row]}}
     text = report.markdown(fig)
-    assert "| gesture.int8.onnx | 1 | int8 | 0 | 0.975 | 0.020 | 0.950 | 380 / 520 | 120 / 260 | 140 / 280 |" in text
+    assert text.count("| stream | 1 | int8 | 0 | 0.975 | 0.020 | 0.950 | 380 / 520 | 120 / 260 | - | 120 / 260 |") == 1
     assert f"no validation figures in {first}" not in text
+    assert all(f"no validation figures in {name}" in text for name in rest)
+    from edge.bench import plots
+
+    assert plots.accuracy(report.validation_rows(fig["validation"])[0]).size[1] > 0
