@@ -20,7 +20,7 @@ import numpy as np
 import onnxruntime as ort
 from pydantic import Field
 
-from edge.bench import e2e, limit, report
+from edge.bench import limit, report
 from edge.bench.variant import Variant, measure
 from edge.config import Config
 from edge.model import DEFAULT_MODEL, SHIPPED_MODELS, OnnxModel
@@ -115,6 +115,8 @@ def _end_to_end(cfg: BenchConfig, model: Path, rate_hz: float, progress) -> dict
         return {"skipped": "not asked for (--e2e-pairs 0)"}
     if importlib.util.find_spec("pybullet") is None:
         return {"skipped": "the controller's simulated cell needs the cell extra (pybullet)"}
+    from edge.bench import e2e  # the soak's monitor, and with it the soak's pictures: the cell extra
+
     progress(f"{model.name}: end to end, {cfg.e2e_pairs} CROSS/OK pair(s)")
     work = cfg.out.with_name(cfg.out.stem + "-e2e")  # the recording, the run summary, the logs
     return e2e.run(model, work, e2e.EndToEndConfig(pairs=cfg.e2e_pairs), rate_hz, echo=log.info)
