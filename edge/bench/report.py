@@ -75,6 +75,8 @@ def _per_call(fig: dict[str, Any]) -> list[str]:
 
 
 def _end_to_end(e: dict[str, Any]) -> list[str]:
+    if "failed" in e:
+        return [f"End to end: FAILED: {e['failed']}"]
     if "skipped" in e or not e:
         return [f"End to end: skipped: {e.get('skipped', 'not run')}."]
     out = [f"End to end over a loopback router ({e['model']}; router, controller with its cell, runtime replaying "

@@ -98,6 +98,8 @@ def run(cfg: BenchConfig, progress: Callable[[str], None] = lambda step: None) -
     fig["validation"] = {p.name: c.training.get("validation") for p, c in contracts.items()}
     fig["published_ms"] = PUBLISHED_MS
     fig["machine"]["load_average_end"] = _load()
+    fig["failures"] = [f"{r['name']}: {r['error']}" for r in fig["rows"] if "error" in r]
+    fig["failures"] += [f"end to end: {fig['end_to_end']['failed']}"] if "failed" in fig["end_to_end"] else []
     write(cfg.out, fig)
     return fig
 
@@ -116,10 +118,14 @@ def _end_to_end(cfg: BenchConfig, model: Path, rate_hz: float, progress) -> dict
     if importlib.util.find_spec("pybullet") is None:
         return {"skipped": "the controller's simulated cell needs the cell extra (pybullet)"}
     from edge.bench import e2e  # the soak's monitor, and with it the soak's pictures: the cell extra
+    from edge.demo.processes import DemoError
 
     progress(f"{model.name}: end to end, {cfg.e2e_pairs} CROSS/OK pair(s)")
     work = cfg.out.with_name(cfg.out.stem + "-e2e")  # the recording, the run summary, the logs
-    return e2e.run(model, work, e2e.EndToEndConfig(pairs=cfg.e2e_pairs), rate_hz, echo=log.info)
+    try:
+        return e2e.run(model, work, e2e.EndToEndConfig(pairs=cfg.e2e_pairs), rate_hz, echo=log.info)
+    except DemoError as e:  # a process died or never came up: the other figures still stand, and are written
+        return {"failed": str(e)}
 
 
 def machine() -> dict[str, Any]:

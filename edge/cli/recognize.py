@@ -140,6 +140,9 @@ def benchmark(
 
     typer.echo(markdown(figures))
     typer.echo("\nwritten: " + ", ".join(figures["written"].values()))
+    if figures["failures"]:  # written all the same: what failed is in the figures, and said here
+        typer.echo("FAILED: " + "; ".join(figures["failures"]), err=True)
+        raise typer.Exit(1)
 
 
 @app.command()
