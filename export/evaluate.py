@@ -43,9 +43,14 @@ def score_decoded(decoded: dict[int, list[DecodedGesture]], truth: dict[int, tup
     return scoring.score(to_submission(decoded), Annotations("truth", dict(truth)), reported_frames(decoded))
 
 
-def objective(rep: scoring.Report) -> float:
-    """What decoder tuning maximises: class-mean Jaccard (it already charges misses, mistakes and false alarms)."""
-    return rep.jaccard
+def objective(rep: scoring.Report, decoded: dict | None = None) -> float:
+    """What decoder tuning maximises: class-mean Jaccard (it already charges misses, mistakes and false alarms),
+    less GOAL_WEIGHT per second of reaction past REACTION_GOALS_MS when the decodings are given."""
+    if decoded is None:
+        return rep.jaccard
+    r = reaction_ms(rep, decoded)
+    over = sum(max(0.0, r[cat][q] - goal) for (cat, q), goal in REACTION_GOALS_MS.items() if r[cat]["n"])
+    return rep.jaccard - GOAL_WEIGHT * over / 1000.0
 
 
 def decode_all(probs: dict, thresholds: np.ndarray, window: int, cfg: DecoderConfig) -> dict:
@@ -70,10 +75,12 @@ SPACE = {
 START = {"threshold_scale": 0.9, "smoothing": 10, "open.static": 10, "open.coarse": 10, "open.fine": 10,
          "close": 15, "shift.static": 0, "shift.coarse": 0, "shift.fine": 0, "offset_shift": 0}
 ROUNDS = 3
-# Reaction counts too: 1 s of median reaction (static: from the start; dynamic: after the end) costs 0.01 Jaccard,
-# so between two settings a few gestures apart the faster one wins.
-REACTION_WEIGHT = 0.01
-SEARCH_VERSION = 2  # part of the cached cross-validation's stamp: a changed search is not served from the cache
+# Reaction counts too, as the operator's goals: a static gesture reported within 400 ms (median) of its start, a
+# dynamic one within 150 ms (median) and 300 ms (p90) of its end. A setting past a goal pays GOAL_WEIGHT Jaccard
+# per second it is over (100 ms over: 0.05), so the search gives up accuracy for speed only past the goals.
+REACTION_GOALS_MS = {("static", "p50"): 400.0, ("dynamic", "p50"): 150.0, ("dynamic", "p90"): 300.0}
+GOAL_WEIGHT = 0.5
+SEARCH_VERSION = 3  # part of the cached cross-validation's stamp: a changed search is not served from the cache
 
 
 def decoder_config(v: dict, stride: int) -> DecoderConfig:
@@ -100,20 +107,6 @@ def reaction_ms(rep: scoring.Report, decoded: dict[int, list[DecodedGesture]], f
             out["dynamic"].append(ms)
     return {k: {"n": len(v), "p50": float(np.median(v)), "p90": float(np.percentile(v, 90))} if v else {"n": 0}
             for k, v in out.items()}
-
-
-def objective(rep: scoring.Report, decoded: dict | None = None) -> float:
-    """What decoder tuning maximises: class-mean Jaccard (it already charges misses, mistakes and false alarms),
-    less REACTION_WEIGHT per second of median reaction (static and dynamic) when the decodings are given."""
-    if decoded is None:
-        return rep.jaccard
-    r = reaction_ms(rep, decoded)
-    slow = sum(r[k]["p50"] / 1000.0 for k in ("static", "dynamic") if r[k]["n"])
-    return rep.jaccard - REACTION_WEIGHT * slow
-
-
-def decode_all(probs: dict, thresholds: np.ndarray, window: int, cfg: DecoderConfig) -> dict:
-    return {sid: decode_windows(p, e, thresholds, window, cfg) for sid, (p, e) in probs.items()}
 
 
 def tune(prob_sets: list[tuple[dict, dict, np.ndarray]], window: int, stride: int) -> tuple[DecoderConfig, list[dict]]:

@@ -23,6 +23,7 @@ import argparse
 import json
 import logging
 import math
+import multiprocessing as mp
 from dataclasses import replace
 from pathlib import Path
 
@@ -200,18 +201,24 @@ def write_card_section(card: Path, table: str) -> None:
     card.write_text(text)
 
 
+def _fold_task(args: tuple) -> tuple[dict, str]:
+    data, run, shipped, work = args
+    logging.basicConfig(level=logging.INFO, format=f"%(asctime)s {Path(run).name}: %(message)s", datefmt="%H:%M:%S")
+    seqs = {s.id: s for s in dataset.load(data)}
+    path, val = fold_model(Path(run), seqs, OnnxModel(shipped, OrtConfig()), work)
+    log.info("fold %s: %d validation sequences, model %s", run, len(val), path)
+    return evaluate_fold(path, val), f"{Path(run).name} ({len(val)} validation sequences)"
+
+
 def measure(data: str | Path, cv: list[Path], shipped: Path, out: Path, card: Path | None = None,
             label: str | None = None, recipe: str | None = None) -> dict:
     """The table for every CV run in `cv`, written to `out` (JSON) and, given `card`, into the model card (a
-    `label`led table for another training recipe goes in its own section)."""
-    seqs = {s.id: s for s in dataset.load(data)}
-    model = OnnxModel(shipped, OrtConfig())
-    folds, models = [], []
-    for run in cv:
-        path, val = fold_model(Path(run), seqs, model, out.parent / "robustness-models")
-        log.info("fold %s: %d validation sequences, model %s", run, len(val), path)
-        folds.append(evaluate_fold(path, val))
-        models.append(f"{Path(run).name} ({len(val)} validation sequences)")
+    `label`led table for another training recipe goes in its own section). The folds run side by side, one
+    process each (one ORT thread each, as the edge box runs it)."""
+    tasks = [(str(data), str(run), str(shipped), out.parent / "robustness-models") for run in cv]
+    with mp.get_context("spawn").Pool(min(len(tasks), 2)) as pool:
+        done = pool.map(_fold_task, tasks)
+    folds, models = [d[0] for d in done], [d[1] for d in done]
     result = {"folds": folds, "models": models, "tolerance": TOLERANCE, "conditions": list(CONDITIONS),
               "label": label, "recipe": recipe}
     out.parent.mkdir(parents=True, exist_ok=True)
