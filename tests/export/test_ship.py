@@ -27,8 +27,14 @@ def test_ship_writes_stripped_models_and_the_card(tmp_path):
     ship(data, runs, None, out, tmp_path / "runs" / "pipeline.json", splits=tmp_path / "splits")
     assert (out / "README.md").read_text().startswith("# gesturelink gesture recognizer: model card")
     assert sorted(p.name for p in (tmp_path / "splits").iterdir()) == ["fold0-val", "fold1-val"]
-    for name in ("gesture.onnx", "gesture.int8.onnx"):
+    for name, kind in (("gesture.onnx", "stream"), ("gesture.int8.onnx", "stream"), ("gesture.window.onnx", "window"),
+                       ("gesture.window.int8.onnx", "window")):
         m = onnx.load(str(out / name))
         assert not any(n.metadata_props or n.doc_string for n in m.graph.node)
         assert not ABSOLUTE.search((out / name).read_bytes()), name
-        assert OnnxModel(out / name).contract.window == 20  # the contract kept
+        contract = OnnxModel(out / name).contract
+        assert contract.window == 20 and contract.kind == kind  # the contract kept
+        rows = contract.training["validation"]  # the validation figures travel with the file
+        assert {(r["model"], r["quantization"], r["fold"]) for r in rows} >= {(kind, "int8", 0), (kind, "fp32", 1)}
+    card = (out / "README.md").read_text()
+    assert "| stream | 1 | int8 | 0 |" in card and "| window | 5 | fp32 | 1 |" in card

@@ -16,8 +16,17 @@ ABSOLUTE = re.compile(rb"(?<![A-Za-z0-9_.:])/(?:[A-Za-z0-9_.-]+/)+[A-Za-z0-9_.-]
 MODELS = sorted(Path(SHIPPED_MODELS).glob("*.onnx"))
 
 
-def test_both_models_ship():
-    assert [p.name for p in MODELS] == ["gesture.int8.onnx", "gesture.onnx"]
+def test_the_stream_and_the_window_models_ship():
+    from edge.model import OnnxModel
+
+    assert [p.name for p in MODELS] == ["gesture.int8.onnx", "gesture.onnx", "gesture.window.int8.onnx",
+                                        "gesture.window.onnx"]
+    kinds = {p.name: OnnxModel(p).contract for p in MODELS}
+    assert [kinds[n].kind for n in ("gesture.int8.onnx", "gesture.onnx")] == ["stream", "stream"]
+    assert [kinds[n].kind for n in ("gesture.window.int8.onnx", "gesture.window.onnx")] == ["window", "window"]
+    # one network: the same training provenance, each kind with its own stride, thresholds and decoder
+    assert len({c.training["git_revision"] for c in kinds.values()}) == 1
+    assert kinds["gesture.int8.onnx"].stride < kinds["gesture.window.int8.onnx"].stride
 
 
 @pytest.mark.parametrize("path", MODELS, ids=lambda p: p.name)
