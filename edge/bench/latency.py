@@ -53,15 +53,20 @@ def model_call(model: OnnxModel, seed: int = 0) -> Callable[[], object]:
     return lambda: model.infer(x)
 
 
-def timed(call: Callable[[], object], n: int, warmup: int = WARMUP) -> list[float]:
-    """ms of each of `n` calls, after `warmup` untimed ones."""
+def timed(call: Callable[[], object], n: int, warmup: int = WARMUP, max_s: float | None = None) -> list[float]:
+    """ms of each of `n` calls, after `warmup` untimed ones; fewer (at least 10) when they take over `max_s` s
+    together, so a setting that collapses on a busy box is reported with the calls it managed, not waited for."""
     for _ in range(warmup):
         call()
-    ms = []
+    ms: list[float] = []
+    start = time.perf_counter()
     for _ in range(n):
         t = time.perf_counter()
         call()
-        ms.append((time.perf_counter() - t) * 1e3)
+        t2 = time.perf_counter()
+        ms.append((t2 - t) * 1e3)
+        if max_s is not None and len(ms) >= 10 and t2 - start > max_s:
+            break
     return ms
 
 

@@ -14,6 +14,7 @@ prints one JSON line of figures; `measure(variant)` runs it and reads that line.
 from __future__ import annotations
 
 import json
+import os
 import resource
 import subprocess
 import sys
@@ -34,6 +35,8 @@ class Variant(Config):
     spinning: bool = Field(False, description="ORT's busy-wait between ops (off: the runtime's setting)")
     calls: int = Field(2000, ge=10, description="timed calls (windows, or stream steps)")
     frames: int = Field(0, ge=0, description="frames then pushed through the whole recognizer (0: none)")
+    max_s: float = Field(30.0, gt=0, description="s the timed calls may take together; past it the calls so far "
+                                                 "are the figures (n says how many)")
     seed: int = 0
 
 
@@ -60,11 +63,18 @@ def peak_rss_mb() -> float:
     return _status_mb("VmHWM") or resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # kB on Linux
 
 
-def measure(v: Variant, timeout_s: float = 240.0) -> dict[str, Any]:
+# torch's OpenMP threads busy-wait at every barrier unless told otherwise: the torch rows' "no spinning", the same
+# setting as ORT's allow_spinning off (with the other core busy, spinning 2 threads ran 100x slower here)
+PASSIVE_OPENMP = {"OMP_WAIT_POLICY": "PASSIVE"}
+
+
+def measure(v: Variant) -> dict[str, Any]:
     """The variant's figures from its own process, or {"error": one line} when it failed."""
     args = [sys.executable, "-m", "edge.bench.variant", v.model_dump_json()]
+    env = {**os.environ, **(PASSIVE_OPENMP if v.engine == "torch" and not v.spinning else {})}
+    timeout_s = 3 * v.max_s + 120  # the warm-up, the recognizer and the imports besides the timed calls
     try:
-        done = subprocess.run(args, capture_output=True, text=True, timeout=timeout_s)
+        done = subprocess.run(args, capture_output=True, text=True, timeout=timeout_s, env=env)
     except subprocess.TimeoutExpired:
         return {"error": f"no result within {timeout_s:g} s"}
     lines = done.stdout.strip().splitlines()
@@ -102,7 +112,7 @@ def main(spec: str) -> dict[str, Any]:
     else:
         model, call, info = _ort(v)
     load_ms = (time.perf_counter() - t0) * 1e3
-    ms = latency.timed(call, v.calls)
+    ms = latency.timed(call, v.calls, max_s=v.max_s)
     out = latency.percentiles(ms) | info | {"histogram": latency.histogram(ms), "load_ms": load_ms}
     if v.frames and model is not None:
         out["recognizer"] = latency.recognizer_step(model, v.frames, v.seed)
