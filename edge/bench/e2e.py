@@ -149,6 +149,8 @@ def analyse(model: Path, out: Path, cfg: EndToEndConfig, perf: Performance,
     summary = {k: _stats([r[f"{k}_ms"] for r in rows]) for k, _ in TIMES}
     for k in ("algorithmic_ms", "reaction_ms"):
         summary[k.removesuffix("_ms")] = _stats([r[k] for r in rows])
+    for cat in ("static", "coarse", "fine"):  # the reaction goals differ by category
+        summary[f"reaction {cat}"] = _stats([r["reaction_ms"] for r in rows if r["category"] == cat])
     bus_counts = monitor.finish()["keys"]
     return {"model": f"{model.name} ({doc['model_id']})", "performed": [g.label for g in perf.gestures], "events": rows,
             "recognised": len(rows), "commands": sum(r["command"] is not None for r in rows), "ms": summary,

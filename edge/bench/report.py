@@ -91,8 +91,11 @@ def _end_to_end(e: dict[str, Any]) -> list[str]:
                                      else "0 |  |  |  |"))
     out += ["", "Algorithmic delay, apart (sensor time, not compute):", "", "| delay | n | p50 ms | p99 ms | max ms |",
             "|---|---|---|---|---|"]
-    for key, what in (("algorithmic", "the decoder's estimated onset to the frame it reported at"),
-                      ("reaction", "the performed gesture (static: its start; dynamic: its end) to that frame")):
+    delays = [("algorithmic", "the decoder's estimated onset to the frame it reported at"),
+              ("reaction", "the performed gesture (static: its start; dynamic: its end) to that frame")]
+    delays += [(f"reaction {c}", f"the same, {c} gestures") for c in ("static", "coarse", "fine")
+               if e["ms"].get(f"reaction {c}")]
+    for key, what in delays:
         s = e["ms"].get(key)
         out.append(f"| {what} | " + (f"{s['n']} | {s['p50']:.0f} | {s['p99']:.0f} | {s['max']:.0f} |" if s
                                      else "0 |  |  |  |"))
