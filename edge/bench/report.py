@@ -33,7 +33,7 @@ def _per_call(fig: dict[str, Any]) -> list[str]:
            "file KB | p50 / limit |", "|---|---|---|---|---|---|---|---|---|---|"]
     for r in fig["rows"]:
         limit_ms = lim["models"][r["model"]]["limit_ms"]
-        if "error" in r:
+        if "error" in r:  # the row's own process failed: said in its place
             out.append(f"| {r['name']} | failed: {r['error']} |||||||||")
             continue
         out.append(f"| {r['name']} | {r['unit']} | {_ms(r['p50'])} | {_ms(r['p95'])} | {_ms(r['p99'])} | "

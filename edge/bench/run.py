@@ -23,7 +23,7 @@ from pydantic import Field
 from edge.bench import limit, report
 from edge.bench.variant import Variant, measure
 from edge.config import Config
-from edge.model import DEFAULT_MODEL, SHIPPED_MODELS, OnnxModel
+from edge.model import DEFAULT_MODEL, SHIPPED_MODELS, ModelContract, OnnxModel
 
 log = logging.getLogger(__name__)
 
@@ -64,29 +64,13 @@ def run(cfg: BenchConfig, progress: Callable[[str], None] = lambda step: None) -
     started = datetime.datetime.now(datetime.timezone.utc)
     fig: dict[str, Any] = {"machine": machine(), "started_utc": started.isoformat(timespec="seconds"),
                            "settings": json.loads(cfg.model_dump_json()), "models": [p.name for p in cfg.models]}
-    progress("matrix-product rate")
-    fig["limit"] = {"matmul": limit.matmul_rate(cfg.matmul_n), "models": {}}
     contracts = {p: OnnxModel(p).contract for p in cfg.models}
-    for path, c in contracts.items():
-        macs = limit.graph_macs(path)
-        fig["limit"]["models"][path.name] = {
-            "kind": c.kind, "stride": c.stride, "macs": macs, "macs_metadata": c.training.get("macs"),
-            "limit_ms": 2 * macs / (fig["limit"]["matmul"]["gflops_best"] * 1e9) * 1e3}
-    fig["rows"] = []
-    for path in cfg.models:
-        for threads in cfg.threads:
-            progress(f"{path.name}: ORT, {threads} thread(s)")
-            v = Variant(engine="ort", model=path, threads=threads, calls=cfg.calls,
-                        frames=cfg.frames if threads == cfg.threads[0] else 0)
-            fig["rows"].append(_row(v, path, measure(v)))
-    if cfg.torch_threads and importlib.util.find_spec("torch") and importlib.util.find_spec("export"):
-        for path in [p for p, c in contracts.items() if c.quantization == "fp32"]:
-            for threads in cfg.torch_threads:
-                progress(f"{path.name}: torch eager, {threads} thread(s)")
-                v = Variant(engine="torch", model=path, threads=threads, calls=cfg.calls)
-                fig["rows"].append(_row(v, path, measure(v)))
-    else:
-        fig["torch"] = "no torch row: torch does not import here (the train extra)"
+    progress("matrix-product rate")
+    fig["limit"] = _limits(cfg, contracts)
+    fig["rows"] = _rows(cfg, contracts, progress)
+    if cfg.torch_threads and not any(r["engine"] == "torch" for r in fig["rows"]):
+        fig["torch"] = ("no torch row: torch does not import here (the train extra)"
+                        if importlib.util.find_spec("torch") is None else "no torch row: no fp32 file among the models")
     # the live loop and end to end run what the runtime loads by default (by name: a folder of candidates too)
     live = next((p for p in cfg.models if p.name == DEFAULT_MODEL.name), cfg.models[-1])
     if cfg.live_s > 0:
@@ -104,9 +88,41 @@ def run(cfg: BenchConfig, progress: Callable[[str], None] = lambda step: None) -
     return fig
 
 
-def _row(v: Variant, path: Path, got: dict[str, Any]) -> dict[str, Any]:
+def _limits(cfg: BenchConfig, contracts: dict[Path, ModelContract]) -> dict[str, Any]:
+    """The one-core rate, and per file its call's multiply-adds and the time they take at that rate."""
+    rate = limit.matmul_rate(cfg.matmul_n)
+    models = {}
+    for path, c in contracts.items():
+        macs = limit.graph_macs(path)
+        models[path.name] = {"kind": c.kind, "stride": c.stride, "macs": macs,
+                             "macs_metadata": c.training.get("macs"),
+                             "limit_ms": 2 * macs / (rate["gflops_best"] * 1e9) * 1e3}  # 2 FLOP per multiply-add
+    return {"matmul": rate, "models": models}
+
+
+def _rows(cfg: BenchConfig, contracts: dict[Path, ModelContract], progress) -> list[dict[str, Any]]:
+    """Every variant, each in its own process: ORT per file and thread setting (the recognizer with the first),
+    then torch eager per fp32 file where torch imports."""
+    rows = []
+    for path, c in contracts.items():
+        for threads in cfg.threads:
+            progress(f"{path.name}: ORT, {threads} thread(s)")
+            v = Variant(engine="ort", model=path, threads=threads, calls=cfg.calls,
+                        frames=cfg.frames if threads == cfg.threads[0] else 0)
+            rows.append(_row(v, path, c, measure(v)))
+    if not (importlib.util.find_spec("torch") and importlib.util.find_spec("export")):
+        return rows
+    for path, c in contracts.items():
+        for threads in cfg.torch_threads if c.quantization == "fp32" else []:
+            progress(f"{path.name}: torch eager, {threads} thread(s)")
+            v = Variant(engine="torch", model=path, threads=threads, calls=cfg.calls)
+            rows.append(_row(v, path, c, measure(v)))
+    return rows
+
+
+def _row(v: Variant, path: Path, c: ModelContract, got: dict[str, Any]) -> dict[str, Any]:
     engine = "torch eager" if v.engine == "torch" else "ORT"
-    precision = "int8" if str(got.get("quantization", "")).startswith("int8") else "fp32"
+    precision = "int8" if c.quantization.startswith("int8") else "fp32"
     threads = f"{v.threads} thread" + ("s, no spinning" if v.threads > 1 else "")
     return {"name": f"{path.name}: {engine} {precision}, {threads}", "model": path.name, "engine": v.engine,
             "precision": precision, "threads": v.threads, "bytes": path.stat().st_size} | got
