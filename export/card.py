@@ -61,6 +61,7 @@ def render(s: dict) -> str:
                      f"{_metrics(r)} | {_ms(re_, 'static')} | {_ms(re_, 'dynamic')} | {_ms(re_, 'coarse')} | "
                      f"{_ms(re_, 'fine')} |")
     lines += ["", "## Published thresholds alone vs our decoder (validation, window probabilities from torch)", "",
+              "Our decoder's honest figure: tuned without the fold it is scored on.", "",
               "| stride | decoding | fold | detection | false pos. | Jaccard | static ms | dynamic ms |",
               "|---|---|---|---|---|---|---|---|"]
     for kind in ("window", "stream"):
@@ -74,8 +75,10 @@ def render(s: dict) -> str:
     lines += [""]
     for kind in ("stream", "window"):
         k = s["kinds"][kind]
-        lines += [f"Decoder, {kind} models (stride {k['stride']}, cross-validated over {k['cv']['trials']} settings "
-                  "by coordinate ascent, shipped in the metadata):", "", f"`{json.dumps(k['decoder'])}`", ""]
+        ops = k["cv"].get("extra_sets") and " and 20 synthetic operators doing the demo's task (seeds 200-219)"
+        lines += [f"Decoder, {kind} models (stride {k['stride']}, {k['cv']['trials']} settings tried by coordinate "
+                  f"ascent on the two folds{ops or ''}, objective Jaccard less 0.5 per second of reaction past the "
+                  "goals; shipped in the metadata):", "", f"`{json.dumps(k['decoder'])}`", ""]
     lines += ["## Per class (fold 0 validation, stream int8)", "",
               "| class | category | n | correct | missed | misclassified | false pos. | Jaccard |",
               "|---|---|---|---|---|---|---|---|"]
@@ -94,7 +97,8 @@ def render(s: dict) -> str:
               "window at the stream stride (max absolute difference in any probability):", ""]
     lines += [f"- {k}: {v:.2e}" for k, v in p["max_abs_probability"].items()]
     lines += [f"- stream int8 picks the same class as stream fp32 in {p['int8_argmax_agrees_with_fp32']:.4f} of "
-              "the windows", "- int8 vs fp32 event agreement on the fold validation splits: "
+              "the windows", "- int8 vs fp32 events identical to the frame (label, start, end) on the fold validation "
+              "splits: "
               + ", ".join(f"{kind} {', '.join(f'{a:.3f}' for a in s['kinds'][kind]['int8_vs_fp32_event_agreement'])}"
                           for kind in ("stream", "window")), ""]
     if FIRST_RELEASE.is_file():

@@ -61,26 +61,26 @@ def decode_all(probs: dict, thresholds: np.ndarray, window: int, cfg: DecoderCon
 # every stride. Coordinate ascent from START: each setting in turn takes its best value with the others held, until
 # a round changes nothing (at most ROUNDS); every decoding is cached, so a revisit costs nothing.
 SPACE = {
-    "threshold_scale": [0.7, 0.8, 0.9, 1.0, 1.1],  # lambda x alpha(C): the plain mean sits on the correct pile-up
+    "threshold_scale": [0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1],  # lambda x alpha(C): the plain mean sits on the correct pile-up
     "smoothing": [1, 5, 10, 15, 20],  # frames of causal moving average
-    "open.static": [1, 3, 5, 8, 10, 15],
-    "open.coarse": [1, 3, 5, 10],
-    "open.fine": [1, 3, 5, 10],
-    "close": [5, 10, 15, 20, 30],  # a long gesture split in two costs a false positive: merging matters
+    "open.static": [1, 3, 5, 8, 10, 15, 20],
+    "open.coarse": [1, 3, 5, 10, 15, 20],
+    "open.fine": [1, 3, 5, 10, 15, 20],
+    "close": [5, 10, 15, 20, 30, 45, 60],  # a long gesture split in two costs a false positive: merging matters
     "shift.static": [-10, 0, 10, 20, 30],  # a static shape is reported from its window's last frames
     "shift.coarse": [-10, 0, 10, 20],
     "shift.fine": [-10, 0, 10, 20],
-    "offset_shift": [-15, -5, 0, 10],  # negative: extend past the last deciding window
+    "offset_shift": [-30, -15, -5, 0, 10],  # negative: extend past the last deciding window
 }
 START = {"threshold_scale": 0.9, "smoothing": 10, "open.static": 10, "open.coarse": 10, "open.fine": 10,
          "close": 15, "shift.static": 0, "shift.coarse": 0, "shift.fine": 0, "offset_shift": 0}
-ROUNDS = 3
+ROUNDS = 4
 # Reaction counts too, as the operator's goals: a static gesture reported within 400 ms (median) of its start, a
 # dynamic one within 150 ms (median) and 300 ms (p90) of its end. A setting past a goal pays GOAL_WEIGHT Jaccard
 # per second it is over (100 ms over: 0.05), so the search gives up accuracy for speed only past the goals.
 REACTION_GOALS_MS = {("static", "p50"): 400.0, ("dynamic", "p50"): 150.0, ("dynamic", "p90"): 300.0}
 GOAL_WEIGHT = 0.5
-SEARCH_VERSION = 3  # part of the cached cross-validation's stamp: a changed search is not served from the cache
+SEARCH_VERSION = 5  # part of the cached cross-validation's stamp: a changed search is not served from the cache
 
 
 def decoder_config(v: dict, stride: int) -> DecoderConfig:

@@ -50,23 +50,45 @@ def report_dict(rep) -> dict:
     return rep.to_json()
 
 
-def cross_validate(folds: list[dict], window: int, stride: int = STRIDE) -> dict:
-    """Published decoding vs ours, per fold; ours tuned on all folds and, for an honest figure, on the other fold.
-    Reaction times per category come with every figure (export.evaluate.reaction_ms)."""
-    out = {"stride": stride, "published": [], "tuned_on_other_fold": []}
+# Synthetic operators performing the demo's task (TWO, GRAB, EXPAND with the demo's gaps) join the decoder search:
+# the long non-gesture motion between gestures is where a decoder tuned on SHREC'21 alone reports gestures nobody
+# made. Their seeds are their own: never a training run's (those are [3000, i]), never the 40 operators the demo's
+# task is scored on (100-139).
+TUNING_OPERATORS = range(200, 220)
+
+
+def operator_set(net: GestureNet, alpha, stride: int, seeds=TUNING_OPERATORS) -> tuple[dict, dict, object]:
+    """(probabilities, truth, thresholds) of synthetic operators doing the demo's task, for evaluate.tune."""
+    from edge import synth
+    from edge.demo.config import ScriptConfig
+
+    script = ScriptConfig()
+    probs, truth = {}, {}
+    for seed in seeds:
+        s = synth.scripted(script.labels, gaps_s=script.gaps_s, seed=seed)
+        probs[seed], truth[seed] = window_probs(net, s.frames, stride), s.intervals
+    return probs, truth, alpha
+
+
+def cross_validate(folds: list[dict], window: int, stride: int = STRIDE, extra_sets: list | None = None) -> dict:
+    """Published decoding vs ours, per fold; ours tuned on all folds (and `extra_sets`, e.g. operator_set) and,
+    for an honest figure, on the other fold (and the extra sets). Reaction times per category come with every
+    figure (export.evaluate.reaction_ms)."""
+    out = {"stride": stride, "published": [], "tuned_on_other_fold": [], "extra_sets": len(extra_sets or [])}
     for f in folds:
         decoded = evaluate.decode_all(f["probs"], f["alpha"], window, PUBLISHED)
         rep = evaluate.score_decoded(decoded, f["truth"])
         out["published"].append(report_dict(rep) | {"reaction_ms": evaluate.reaction_ms(rep, decoded)})
+    extra = list(extra_sets or [])
     sets = [(f["probs"], f["truth"], f["alpha"]) for f in folds]
-    best, trials = evaluate.tune(sets, window, stride)
+    best, trials = evaluate.tune(sets + extra, window, stride)
     out["decoder"] = best.model_dump()
     out["top_trials"] = trials[:10]
     out["trials"] = len(trials)
     if len(folds) > 1:
         for k, f in enumerate(folds):
             others = [s for j, s in enumerate(sets) if j != k]
-            cfg_k, _ = evaluate.tune(others, window, stride)
+            cfg_k, _ = evaluate.tune(others + extra, window, stride)
             decoded = evaluate.decode_all(f["probs"], f["alpha"], window, cfg_k)
             rep = evaluate.score_decoded(decoded, f["truth"])
             out["tuned_on_other_fold"].append(report_dict(rep) | {"decoder": cfg_k.model_dump(),

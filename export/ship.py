@@ -87,7 +87,9 @@ def ship(data: str | Path, cv_runs: list[Path], final: Path | None, out: Path, r
     exported: dict[str, dict[str, Path]] = {}
     for kind, stride in KINDS:
         folds = [pl.fold_set(net, info, seqs, rule, stride) for net, info in runs]
-        cv = _cached_cv(Path(report).parent / f"cv-{kind}{stride}.json", cv_runs, folds, W, stride)
+        # the operators' probabilities from the shipped network, thresholded as shipped (the folds' mean alpha)
+        operators = pl.operator_set(net_f, np.mean([f["alpha"] for f in folds], axis=0), stride)
+        cv = _cached_cv(Path(report).parent / f"cv-{kind}{stride}.json", cv_runs, folds, W, stride, [operators])
         decoder = DecoderConfig(**cv["decoder"])
         rows, decoded = validation_rows(runs, folds, seqs, kind, stride, decoder, work)
         # The shipped model: trained on every sequence; its thresholds are the folds' mean alpha(C), since a model
@@ -152,7 +154,7 @@ def parity(net, out: Path, seqs: list[dataset.Sequence]) -> dict:
             "windows": windows, "sequences": [s.id for s in seqs]}
 
 
-def _cached_cv(path: Path, runs: list[Path], folds: list[dict], window: int, stride: int) -> dict:
+def _cached_cv(path: Path, runs: list[Path], folds: list[dict], window: int, stride: int, extra: list) -> dict:
     """The cross-validation (minutes of decoder search) is reused while its runs' weights are unchanged."""
     stamp = {str(r): (Path(r) / "model.pt").stat().st_mtime for r in runs} | {"search": evaluate.SEARCH_VERSION}
     if path.is_file():
@@ -161,7 +163,7 @@ def _cached_cv(path: Path, runs: list[Path], folds: list[dict], window: int, str
             log.info("reusing the cross-validation in %s", path)
             return cached["cv"]
     log.info("cross-validating decoder settings at stride %d over %d folds", stride, len(folds))
-    cv = pl.cross_validate(folds, window, stride)
+    cv = pl.cross_validate(folds, window, stride, extra)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps({"stamp": stamp, "cv": cv}, default=str))
     return cv
