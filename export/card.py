@@ -7,7 +7,7 @@ from pathlib import Path
 
 from edge import vocabulary
 
-FIRST_RELEASE = Path(__file__).with_name("card_first_release.md")  # the first release's robustness tables, kept
+FIRST_RELEASE = Path(__file__).with_name("card_first_release.md")  # the default model's card (the first release)
 
 
 def _ms(r: dict, cat: str) -> str:
@@ -19,10 +19,25 @@ def _metrics(r: dict) -> str:
     return f"{r['detection_rate']:.3f} | {r['false_positive_rate']:.3f} | {r['jaccard']:.3f}"
 
 
-def render(s: dict) -> str:
+def render(s: dict, first_release: bool = False) -> str:
+    """The stream candidate's card; with `first_release`, under the default model's own card (FIRST_RELEASE)."""
+    text = _render_candidate(s)
+    if not first_release or not FIRST_RELEASE.is_file():
+        return text + "\nReproduce: `make train` (see the README for the commands it runs).\n"
+    demoted = "\n".join("#" + line if line.startswith("#") else line for line in text.splitlines())
+    return (FIRST_RELEASE.read_text().rstrip("\n") + "\n\n" + demoted.rstrip("\n") + "\n\n"
+            + "Reproduce: `make train` writes the stream models and this card (see the README for the commands it "
+              "runs); the default model is the first release's, whose recipe is in its git revision's training "
+              "provenance.\n")
+
+
+def _render_candidate(s: dict) -> str:
     t, arch = s["training"], s["training"]["architecture"]
     stream, window = s["kinds"]["stream"], s["kinds"]["window"]
-    lines = ["# gesturelink gesture recognizer: model card", "",
+    lines = ["# The stream models, `gesture.stream*.onnx`: decisions every frame", "",
+             "Not the default yet: on the demo's task (synthetic operators 100-139) they are recognised exactly less "
+             "often than the first release's model (the issue's condition for shipping them as the default). "
+             "`--model models/gesture.stream.int8.onnx` runs them.", "",
              "S-GCN over the 20-joint hand in each frame, then a 6-layer, 8-head transformer across the frames of a",
              f"{arch['window']}-frame window (0.8 s at 50 Hz), mean pooling, 18-way softmax (17 SHREC'21 gestures + no "
              "gesture). The graph convolution sees each frame's hand shape and joint velocities; the palm trajectory",
@@ -37,11 +52,10 @@ def render(s: dict) -> str:
     for name, f in s["files"].items():
         kind = "window, stride %d" % window["stride"] if "window" in name else "stream, stride %d" % stream["stride"]
         lines.append(f"| {name} | {kind} | {f['bytes']:,} | `{f['sha256']}` |")
-    lines += ["", f"`gesture.int8.onnx` (the runtime's default) and `gesture.onnx` are stream models: every "
-              f"{stream['stride']} frame(s), the new frames go in with the cached tokens of the 39 before them "
-              "and the window's probabilities come out. `gesture.window*.onnx` are the same network as whole-window",
-              f"graphs at the published stride of {window['stride']} frames. int8: dynamic quantization of the "
-              "MatMul weights.", "", "## Splits", ""]
+    lines += ["", f"Stream models: every {stream['stride']} frame(s), the new frames go in with the cached tokens "
+              "of the 39 before them and the window's probabilities come out. The window rows below are the same "
+              f"network as whole-window graphs at the published stride of {window['stride']} frames (the parity "
+              "reference, not shipped). int8: dynamic quantization of the MatMul weights.", "", "## Splits", ""]
     for k, ids in enumerate(s["val_ids"]):
         lines.append(f"- fold {k} validation ({len(ids)} sequences, id % 4 == {k}): {', '.join(map(str, ids))}")
     real = [i for i in s["final_train_ids"] if i < 10_000]
@@ -101,8 +115,4 @@ def render(s: dict) -> str:
               "splits: "
               + ", ".join(f"{kind} {', '.join(f'{a:.3f}' for a in s['kinds'][kind]['int8_vs_fp32_event_agreement'])}"
                           for kind in ("stream", "window")), ""]
-    if FIRST_RELEASE.is_file():
-        lines += ["## The first release's robustness (its model is no longer shipped)", "",
-                  FIRST_RELEASE.read_text().rstrip("\n"), ""]
-    lines += ["Reproduce: `make train` (see the README for the commands it runs).", ""]
     return "\n".join(lines)

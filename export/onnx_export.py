@@ -6,6 +6,7 @@ thresholds, normalisation and decoder settings from the model itself.
 
 from __future__ import annotations
 
+import json
 import logging
 import subprocess
 import tempfile
@@ -54,7 +55,7 @@ def make_contract(net: GestureNet, model_id: str, stride: int, alpha, thresholds
         thresholds=[float(t) for t in thresholds],
         alpha=[float(a) for a in alpha],
         decoder=decoder,
-        training={"macs": macs, "architecture": net.cfg.to_dict()} | training,
+        training={"macs": macs, "architecture": json.loads(json.dumps(net.cfg.to_dict()))} | training,  # as read back
         quantization=quantization,
     )
 

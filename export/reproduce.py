@@ -52,5 +52,6 @@ def reproduce(data: Path, out: Path, runs: Path, epochs: int = 16) -> dict:
     train(TrainConfig(data=str(data), out=str(final), fold=-1, epochs=epochs, threads=1, extra_data=extra))
     summary = ship(data, cv_runs, final, out, runs / "pipeline.json")
     # the card's robustness table: the same CV runs under a real rig's perturbations (about 5 minutes)
-    robustness.measure(data, cv_runs, out / "gesture.int8.onnx", runs / "robustness.json", out / "README.md")
+    robustness.measure(data, cv_runs, out / "gesture.stream.int8.onnx", runs / "robustness.json", out / "README.md",
+                       label="the stream models")
     return summary

@@ -163,7 +163,7 @@ def render_table(result: dict) -> str:
     title = "## Robustness" + (f": {label}" if label else "") + " (validation folds, fold models, shipped pipeline)"
     lines = [title, "",
              *([f"Fold models trained with {result['recipe']}; not shipped, measured to see what training for the",
-                "failing rows buys.", ""] if label else []),
+                "failing rows buys.", ""] if result.get("recipe") else []),
              "Each fold's model (trained without its validation sequences, exported as shipped: kind, stride, dynamic",
              "int8; its thresholds alpha(C) from its own validation split, the shipped decoder settings) on its validation",
              "sequences, perturbed as `export/robustness.py` says. Pass: detection within "

@@ -1,10 +1,12 @@
 """Shipping: from trained runs to the files in models/ and the figures the model card (export.card) renders.
 
-Two kinds of model ship, both exported from the same final network:
-- the stream models `gesture.onnx` / `gesture.int8.onnx` (what the runtime loads by default): a decision every
+Two kinds of model are exported from the same final network:
+- the stream models, shipped as `gesture.stream.onnx` / `gesture.stream.int8.onnx`: a decision every
   `STREAM_STRIDE` frames, each frame's graph convolution computed once and cached (export.model.StreamStep);
-- the window models `gesture.window.onnx` / `gesture.window.int8.onnx`: a whole window every `STRIDE` frames, the
-  published schedule, kept as the reference the stream models are checked against and benchmarked beside.
+- the window models: a whole window every `STRIDE` frames, the published schedule, the reference the stream models
+  are checked against (kept beside the report, not shipped).
+The runtime's default, `gesture.int8.onnx` / `gesture.onnx`, stays the first release's window model until a stream
+model beats it on the demo's task too (the card says where it stands); its card is export/card_first_release.md.
 Each kind has its own decoder settings, cross-validated at its own stride, and its own thresholds alpha(C) (the
 mean probability of correct validation windows at that stride). Every figure is the shipped pipeline (the
 Recognizer, frame by frame) running a fold's model, exported and quantized as shipped, on that fold's validation
@@ -29,7 +31,7 @@ from export import card, dataset, evaluate, onnx_export, pipeline as pl
 
 log = logging.getLogger("export.ship")
 KINDS = (("stream", pl.STREAM_STRIDE), ("window", pl.STRIDE))  # the first is what the runtime loads by default
-FILES = {"stream": ("gesture.onnx", "gesture.int8.onnx"), "window": ("gesture.window.onnx", "gesture.window.int8.onnx")}
+FILES = {"stream": ("gesture.stream.onnx", "gesture.stream.int8.onnx")}  # what goes into models/, per kind
 
 
 def export_pair(net, info: dict, kind: str, stride: int, alpha, decoder: DecoderConfig, work: Path, name: str,
@@ -104,24 +106,24 @@ def ship(data: str | Path, cv_runs: list[Path], final: Path | None, out: Path, r
             "int8_vs_fp32_event_agreement": agreement}
         # the rows travel in the shipped files too (benchmark reads them; per-class detail stays in the card)
         brief = [{k: v for k, v in r.items() if k != "per_class"} for r in rows]
-        exported[kind] = export_pair(net_f, info_f, kind, stride, alpha, decoder, work / "final", "gesture",
+        exported[kind] = export_pair(net_f, info_f, kind, stride, alpha, decoder, work / "final", f"gesture-{kind}",
                                      {"role": "shipped", "thresholds_from": "mean alpha(C) of the CV folds" if final
                                       else "alpha(C) on this model's validation split", "validation": brief})
-        for q, name in zip(("fp32", "int8"), FILES[kind]):
+        for q, name in zip(("fp32", "int8"), FILES.get(kind, ())):
             shutil.copy(exported[kind][q], out / name)
     for k, f in enumerate(folds):
         dataset.write_split_folder(data, f["val_ids"], Path(splits) / f"fold{k}-val")
-    summary["parity"] = parity(net_f, out, [seqs[i] for f in folds for i in f["val_ids"]][:6])
+    summary["parity"] = parity(net_f, exported, [seqs[i] for f in folds for i in f["val_ids"]][:6])
     summary["files"] = {n: {"bytes": (out / n).stat().st_size, "sha256": file_sha256(out / n)}
                         for names in FILES.values() for n in names}
     Path(report).parent.mkdir(parents=True, exist_ok=True)
     Path(report).write_text(json.dumps(summary, indent=1, default=str))
-    (out / "README.md").write_text(card.render(summary))
+    (out / "README.md").write_text(card.render(summary, first_release=True))
     log.info("wrote %s and %s", out / "README.md", report)
     return summary
 
 
-def parity(net, out: Path, seqs: list[dataset.Sequence]) -> dict:
+def parity(net, exported: dict[str, dict[str, Path]], seqs: list[dataset.Sequence]) -> dict:
     """The shipped files against each other and torch, on real validation streams: the stream models step by
     step (tokens cached) against the window models' whole windows at the stream's stride, and fp32 against torch."""
     import torch
@@ -129,17 +131,17 @@ def parity(net, out: Path, seqs: list[dataset.Sequence]) -> dict:
     from edge import features
 
     W, S = net.cfg.window, pl.STREAM_STRIDE
-    models = {n: OnnxModel(out / n) for names in FILES.values() for n in names}
+    models = {(kind, q): OnnxModel(p) for kind, pair in exported.items() for q, p in pair.items()}
     worst = {"stream fp32 vs window fp32": 0.0, "stream int8 vs window int8": 0.0, "stream fp32 vs torch": 0.0,
              "stream int8 vs stream fp32": 0.0}
     argmax_same, windows = 0, 0
     for s in seqs:
         ff = features.frame_features(s.frames)
-        got = {q: onnx_export.stream_probs(models[n], ff)[0] for q, n in zip(("fp32", "int8"), FILES["stream"])}
+        got = {q: onnx_export.stream_probs(models["stream", q], ff)[0] for q in ("fp32", "int8")}
         ends = features.window_ends(len(ff), W, S)
         x = features.windows_at(ff, ends, W)
-        ref = {q: np.concatenate([models[n].infer(x[i : i + 256]) for i in range(0, len(x), 256)])
-               for q, n in zip(("fp32", "int8"), FILES["window"])}
+        ref = {q: np.concatenate([models["window", q].infer(x[i : i + 256]) for i in range(0, len(x), 256)])
+               for q in ("fp32", "int8")}
         with torch.no_grad():
             eager = np.concatenate([torch.softmax(net(torch.from_numpy(x[i : i + 256])), -1).numpy()
                                     for i in range(0, len(x), 256)])

@@ -25,16 +25,16 @@ def test_ship_writes_stripped_models_and_the_card(tmp_path):
         runs.append(Path(cfg.out))
     out = tmp_path / "models"
     ship(data, runs, None, out, tmp_path / "runs" / "pipeline.json", splits=tmp_path / "splits")
-    assert (out / "README.md").read_text().startswith("# gesturelink gesture recognizer: model card")
+    assert (out / "README.md").read_text().startswith("# gesturelink gesture recognizer: model card")  # the default's card first
     assert sorted(p.name for p in (tmp_path / "splits").iterdir()) == ["fold0-val", "fold1-val"]
-    for name, kind in (("gesture.onnx", "stream"), ("gesture.int8.onnx", "stream"), ("gesture.window.onnx", "window"),
-                       ("gesture.window.int8.onnx", "window")):
+    for name in ("gesture.stream.onnx", "gesture.stream.int8.onnx"):
         m = onnx.load(str(out / name))
         assert not any(n.metadata_props or n.doc_string for n in m.graph.node)
         assert not ABSOLUTE.search((out / name).read_bytes()), name
         contract = OnnxModel(out / name).contract
-        assert contract.window == 20 and contract.kind == kind  # the contract kept
-        rows = contract.training["validation"]  # the validation figures travel with the file
-        assert {(r["model"], r["quantization"], r["fold"]) for r in rows} >= {(kind, "int8", 0), (kind, "fp32", 1)}
+        assert contract.window == 20 and contract.kind == "stream" and contract.stride == 1  # the contract kept
+        rows = contract.training["validation"]  # the validation figures travel with the file, both kinds
+        assert {(r["model"], r["quantization"], r["fold"]) for r in rows} >= {("stream", "int8", 0), ("window", "fp32", 1)}
+    assert not (out / "gesture.int8.onnx").exists()  # the default stays the first release's
     card = (out / "README.md").read_text()
     assert "| stream | 1 | int8 | 0 |" in card and "| window | 5 | fp32 | 1 |" in card

@@ -16,17 +16,16 @@ ABSOLUTE = re.compile(rb"(?<![A-Za-z0-9_.:])/(?:[A-Za-z0-9_.-]+/)+[A-Za-z0-9_.-]
 MODELS = sorted(Path(SHIPPED_MODELS).glob("*.onnx"))
 
 
-def test_the_stream_and_the_window_models_ship():
+def test_the_default_and_the_stream_models_ship():
     from edge.model import OnnxModel
 
-    assert [p.name for p in MODELS] == ["gesture.int8.onnx", "gesture.onnx", "gesture.window.int8.onnx",
-                                        "gesture.window.onnx"]
-    kinds = {p.name: OnnxModel(p).contract for p in MODELS}
-    assert [kinds[n].kind for n in ("gesture.int8.onnx", "gesture.onnx")] == ["stream", "stream"]
-    assert [kinds[n].kind for n in ("gesture.window.int8.onnx", "gesture.window.onnx")] == ["window", "window"]
-    # one network: the same training provenance, each kind with its own stride, thresholds and decoder
-    assert len({c.training["git_revision"] for c in kinds.values()}) == 1
-    assert kinds["gesture.int8.onnx"].stride < kinds["gesture.window.int8.onnx"].stride
+    assert [p.name for p in MODELS] == ["gesture.int8.onnx", "gesture.onnx", "gesture.stream.int8.onnx",
+                                        "gesture.stream.onnx"]
+    c = {p.name: OnnxModel(p).contract for p in MODELS}
+    assert [c[n].kind for n in ("gesture.int8.onnx", "gesture.onnx")] == ["window", "window"]  # the default
+    assert [c[n].kind for n in ("gesture.stream.int8.onnx", "gesture.stream.onnx")] == ["stream", "stream"]
+    assert c["gesture.stream.int8.onnx"].stride == 1 and c["gesture.stream.int8.onnx"].window % 1 == 0
+    assert {r["model"] for r in c["gesture.stream.int8.onnx"].training["validation"]} == {"stream", "window"}
 
 
 @pytest.mark.parametrize("path", MODELS, ids=lambda p: p.name)
