@@ -30,7 +30,7 @@ from edge.model import OnnxModel, file_sha256
 from export import card, dataset, evaluate, onnx_export, pipeline as pl
 
 log = logging.getLogger("export.ship")
-KINDS = (("stream", pl.STREAM_STRIDE), ("window", pl.STRIDE))  # the first is what the runtime loads by default
+KINDS = (("window", pl.STRIDE), ("stream", pl.STREAM_STRIDE))  # the window first: the stream files carry both rows
 FILES = {"stream": ("gesture.stream.onnx", "gesture.stream.int8.onnx")}  # what goes into models/, per kind
 
 
@@ -105,7 +105,7 @@ def ship(data: str | Path, cv_runs: list[Path], final: Path | None, out: Path, r
             "cv": {k: v for k, v in cv.items() if k != "top_trials"} | {"top_trials": cv["top_trials"][:5]},
             "int8_vs_fp32_event_agreement": agreement}
         # the rows travel in the shipped files too (benchmark reads them; per-class detail stays in the card)
-        brief = [{k: v for k, v in r.items() if k != "per_class"} for r in rows]
+        brief = [{k: v for k, v in r.items() if k != "per_class"} for r in summary["validation"]]
         exported[kind] = export_pair(net_f, info_f, kind, stride, alpha, decoder, work / "final", f"gesture-{kind}",
                                      {"role": "shipped", "thresholds_from": "mean alpha(C) of the CV folds" if final
                                       else "alpha(C) on this model's validation split", "validation": brief})
