@@ -35,9 +35,10 @@ def _render_candidate(s: dict) -> str:
     t, arch = s["training"], s["training"]["architecture"]
     stream, window = s["kinds"]["stream"], s["kinds"]["window"]
     lines = ["# The stream models, `gesture.stream*.onnx`: decisions every frame", "",
-             "Not the default yet: on the demo's task (synthetic operators 100-139) they are recognised exactly less "
-             "often than the first release's model (the issue's condition for shipping them as the default). "
-             "`--model models/gesture.stream.int8.onnx` runs them.", "",
+             "Not the default: the runtime loads `gesture.int8.onnx` (the first release) unless `--model "
+             "models/gesture.stream.int8.onnx` names these. Whether they replace it is decided on the demo's task "
+             "too (`gesturelink demo --rehearse --seed 100 --operators 40 --model models/gesture.stream.int8.onnx`; "
+             "the README says where it stands).", "",
              "S-GCN over the 20-joint hand in each frame, then a 6-layer, 8-head transformer across the frames of a",
              f"{arch['window']}-frame window (0.8 s at 50 Hz), mean pooling, 18-way softmax (17 SHREC'21 gestures + no "
              "gesture). The graph convolution sees each frame's hand shape and joint velocities; the palm trajectory",
