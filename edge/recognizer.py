@@ -67,8 +67,10 @@ class Recognizer:
         self.decoder = Decoder(model.thresholds, c.window, decoder or c.decoder)
         self.timer = timer or StageTimer()
         self._stream = StreamState(model) if c.kind == "stream" else None
-        # Each frame's features are written twice, W apart, so the last W frames are always one contiguous slice.
-        self._ring = np.zeros((2 * c.window, NUM_JOINTS, features.CHANNELS), dtype=np.float32)
+        # A window model's ring of per-frame features: each written twice, W apart, so the last W frames are always
+        # one contiguous slice. (A stream model keeps its own tokens instead.)
+        self._ring = np.zeros((2 * c.window, NUM_JOINTS, features.CHANNELS), dtype=np.float32) \
+            if self._stream is None else None
         self.windows = 0
         self.last_probs: np.ndarray | None = None
         self._count = 0
@@ -83,39 +85,31 @@ class Recognizer:
 
     def push(self, frame: np.ndarray, frame_index: int) -> list[DecoderEvent]:
         """Add one (20, >=3) frame at `frame_index` (1-based, the model's frame rate); events it causes."""
-        if self._stream is not None:
-            return self._push_stream(frame, frame_index)
         with self.timer.section("window"):
             f = features.frame_features(frame[None], previous=self._prev)[0]
             self._prev = frame
-            slot = self._count % self.window
-            self._ring[slot] = f
-            self._ring[slot + self.window] = f
-            self._count += 1
-            due = self._count >= self.window and (self._count - self.window) % self.stride == 0
-            if not due:
-                return []
-            start = self._count % self.window
-            x = features.window_features(self._ring[start : start + self.window])[None]
+            x = self._next_window(f) if self._stream is None else None
+        if self._stream is None and x is None:
+            return []
         with self.timer.section("infer"):
-            probs = self.model.infer(x)[0]
-        with self.timer.section("decode"):
-            self.windows += 1
-            self.last_probs = probs
-            return self.decoder.step(probs, frame_index)
-
-    def _push_stream(self, frame: np.ndarray, frame_index: int) -> list[DecoderEvent]:
-        with self.timer.section("window"):
-            f = features.frame_features(frame[None], previous=self._prev)[0]
-            self._prev = frame
-        with self.timer.section("infer"):
-            probs = self._stream.push(f)
-        if probs is None:
+            probs = self.model.infer(x)[0] if self._stream is None else self._stream.push(f)
+        if probs is None:  # a stream model between windows
             return []
         with self.timer.section("decode"):
             self.windows += 1
             self.last_probs = probs
             return self.decoder.step(probs, frame_index)
+
+    def _next_window(self, f: np.ndarray) -> np.ndarray | None:
+        """A window model: `f` into the ring; the (1, W, 20, 9) window ending at it when one is due, else None."""
+        slot = self._count % self.window
+        self._ring[slot] = f
+        self._ring[slot + self.window] = f
+        self._count += 1
+        if self._count < self.window or (self._count - self.window) % self.stride:
+            return None
+        start = self._count % self.window
+        return features.window_features(self._ring[start : start + self.window])[None]
 
     def finish(self) -> list[DecoderEvent]:
         return self.decoder.finish()

@@ -110,7 +110,7 @@ class GestureNet(nn.Module):
                 z = layer(z)  # (B*T, V, C')
             return self.temporal(self.token(z.reshape(B, T, -1)))
         tokens = self.frame_tokens(x.reshape(B * T, V, C)).reshape(B, T, -1)
-        return self.temporal(tokens + self.trajectory(x[:, :, 0, TRAJ]))  # channels 6-8 are the same for every joint
+        return self.window_logits(tokens, x[:, :, 0, TRAJ])  # channels 6-8 are the same for every joint
 
     def frame_tokens(self, frames: torch.Tensor) -> torch.Tensor:
         """(N, 20, 9) per-frame features -> (N, d) tokens; streaming networks only (they ignore channels 6-8)."""
@@ -118,6 +118,12 @@ class GestureNet(nn.Module):
         for layer in self.gcn:
             z = layer(z)
         return self.token(z.flatten(1))
+
+    def window_logits(self, tokens: torch.Tensor, palm: torch.Tensor) -> torch.Tensor:
+        """(B, W, d) frame tokens and (B, W, 3) palm positions (hand units) of a window -> (B, 18) logits: each
+        token gets its palm trajectory relative to the window's last frame, then the encoder runs. Streaming
+        networks only; palm already relative to the last frame (a window's channels 6-8) is left as it is."""
+        return self.temporal(tokens + self.trajectory(palm - palm[:, -1:]))
 
     def temporal(self, tokens: torch.Tensor) -> torch.Tensor:
         """(B, W, d) tokens with their trajectory term -> (B, 18) logits: the encoder across time, pooling, head."""
@@ -144,9 +150,7 @@ class StreamStep(nn.Module):
         S = frames.shape[1]
         new = self.net.frame_tokens(frames[0]).unsqueeze(0)  # (1, S, d)
         tokens = torch.cat([cache[:, S:], new], dim=1)  # (1, W, d)
-        traj = palm - palm[:, -1:]
-        probs = torch.softmax(self.net.temporal(tokens + self.net.trajectory(traj)), dim=-1)
-        return probs, new
+        return torch.softmax(self.net.window_logits(tokens, palm), dim=-1), new
 
 
 class Probabilities(nn.Module):

@@ -94,8 +94,7 @@ def window_probs(net: GestureNet, frames: np.ndarray, stride: int, batch: int = 
         palm = torch.from_numpy(ff[:, 0, 6:9])  # (T, 3)
         for k in range(0, len(ends), batch):
             idx = torch.from_numpy(ends[k : k + batch, None] - W + np.arange(W)[None])  # (B, W) 0-based frames
-            traj = palm[idx] - palm[idx[:, -1:]]
-            out.append(torch.softmax(net.temporal(tokens[idx] + net.trajectory(traj)), dim=-1).numpy())
+            out.append(torch.softmax(net.window_logits(tokens[idx], palm[idx]), dim=-1).numpy())
         return np.concatenate(out), ends
     for k in range(0, len(ends), batch):
         e = ends[k : k + batch]
