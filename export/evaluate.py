@@ -43,11 +43,9 @@ def score_decoded(decoded: dict[int, list[DecodedGesture]], truth: dict[int, tup
     return scoring.score(to_submission(decoded), Annotations("truth", dict(truth)), reported_frames(decoded))
 
 
-def objective(rep: scoring.Report, decoded: dict | None = None) -> float:
+def objective(rep: scoring.Report, decoded: dict) -> float:
     """What decoder tuning maximises: class-mean Jaccard (it already charges misses, mistakes and false alarms),
-    less GOAL_WEIGHT per second of reaction past REACTION_GOALS_MS when the decodings are given."""
-    if decoded is None:
-        return rep.jaccard
+    less GOAL_WEIGHT per second of reaction past REACTION_GOALS_MS (the reactions of `decoded`, scored as `rep`)."""
     r = reaction_ms(rep, decoded)
     over = sum(max(0.0, r[cat][q] - goal) for (cat, q), goal in REACTION_GOALS_MS.items() if r[cat]["n"])
     return rep.jaccard - GOAL_WEIGHT * over / 1000.0

@@ -74,12 +74,14 @@ def cross_validate(folds: list[dict], window: int, stride: int = STRIDE, extra_s
     """Published decoding vs ours, per fold; ours tuned on all folds (and `extra_sets`, e.g. operator_set) and,
     for an honest figure, on the other fold (and the extra sets). Reaction times per category come with every
     figure (export.evaluate.reaction_ms)."""
-    out = {"stride": stride, "published": [], "tuned_on_other_fold": [], "extra_sets": len(extra_sets or [])}
-    for f in folds:
-        decoded = evaluate.decode_all(f["probs"], f["alpha"], window, PUBLISHED)
+    def scored(f: dict, cfg: DecoderConfig) -> dict:  # one fold decoded with `cfg`: its report and reactions
+        decoded = evaluate.decode_all(f["probs"], f["alpha"], window, cfg)
         rep = evaluate.score_decoded(decoded, f["truth"])
-        out["published"].append(report_dict(rep) | {"reaction_ms": evaluate.reaction_ms(rep, decoded)})
+        return report_dict(rep) | {"reaction_ms": evaluate.reaction_ms(rep, decoded)}
+
     extra = list(extra_sets or [])
+    out = {"stride": stride, "published": [scored(f, PUBLISHED) for f in folds], "tuned_on_other_fold": [],
+           "extra_sets": len(extra)}
     sets = [(f["probs"], f["truth"], f["alpha"]) for f in folds]
     best, trials = evaluate.tune(sets + extra, window, stride)
     out["decoder"] = best.model_dump()
@@ -89,10 +91,7 @@ def cross_validate(folds: list[dict], window: int, stride: int = STRIDE, extra_s
         for k, f in enumerate(folds):
             others = [s for j, s in enumerate(sets) if j != k]
             cfg_k, _ = evaluate.tune(others + extra, window, stride)
-            decoded = evaluate.decode_all(f["probs"], f["alpha"], window, cfg_k)
-            rep = evaluate.score_decoded(decoded, f["truth"])
-            out["tuned_on_other_fold"].append(report_dict(rep) | {"decoder": cfg_k.model_dump(),
-                                                                   "reaction_ms": evaluate.reaction_ms(rep, decoded)})
+            out["tuned_on_other_fold"].append(scored(f, cfg_k) | {"decoder": cfg_k.model_dump()})
     return out
 
 

@@ -89,14 +89,16 @@ def ship(data: str | Path, cv_runs: list[Path], final: Path | None, out: Path, r
     exported: dict[str, dict[str, Path]] = {}
     for kind, stride in KINDS:
         folds = [pl.fold_set(net, info, seqs, rule, stride) for net, info in runs]
-        # the operators' probabilities from the shipped network, thresholded as shipped (the folds' mean alpha)
-        operators = pl.operator_set(net_f, np.mean([f["alpha"] for f in folds], axis=0), stride)
-        cv = _cached_cv(Path(report).parent / f"cv-{kind}{stride}.json", cv_runs, folds, W, stride, [operators])
+        mean_alpha = np.mean([f["alpha"] for f in folds], axis=0)
+        # the operators' probabilities from the shipped network, thresholded by the folds' mean alpha; computed
+        # only when the search runs (a cached cross-validation does not need them)
+        operators = lambda: [pl.operator_set(net_f, mean_alpha, stride)]  # noqa: E731
+        cv = _cached_cv(Path(report).parent / f"cv-{kind}{stride}.json", cv_runs, folds, W, stride, operators)
         decoder = DecoderConfig(**cv["decoder"])
         rows, decoded = validation_rows(runs, folds, seqs, kind, stride, decoder, work)
         # The shipped model: trained on every sequence; its thresholds are the folds' mean alpha(C), since a model
         # trained on all 108 has no validation windows of its own to learn them on.
-        alpha = np.mean([f["alpha"] for f in folds], axis=0) if final else folds[0]["alpha"]
+        alpha = mean_alpha if final else folds[0]["alpha"]
         agreement = [pl.event_agreement(decoded[(k, "fp32")], decoded[(k, "int8")]) for k in range(len(folds))]
         summary["validation"] += rows
         summary["val_ids"] = [f["val_ids"] for f in folds]
@@ -156,8 +158,9 @@ def parity(net, exported: dict[str, dict[str, Path]], seqs: list[dataset.Sequenc
             "windows": windows, "sequences": [s.id for s in seqs]}
 
 
-def _cached_cv(path: Path, runs: list[Path], folds: list[dict], window: int, stride: int, extra: list) -> dict:
-    """The cross-validation (minutes of decoder search) is reused while its runs' weights are unchanged."""
+def _cached_cv(path: Path, runs: list[Path], folds: list[dict], window: int, stride: int, extra) -> dict:
+    """The cross-validation (minutes of decoder search) is reused while its runs' weights are unchanged. `extra()`
+    gives the search's extra sets (pipeline.cross_validate), asked for only when the search runs."""
     stamp = {str(r): (Path(r) / "model.pt").stat().st_mtime for r in runs} | {"search": evaluate.SEARCH_VERSION}
     if path.is_file():
         cached = json.loads(path.read_text())
@@ -165,7 +168,7 @@ def _cached_cv(path: Path, runs: list[Path], folds: list[dict], window: int, str
             log.info("reusing the cross-validation in %s", path)
             return cached["cv"]
     log.info("cross-validating decoder settings at stride %d over %d folds", stride, len(folds))
-    cv = pl.cross_validate(folds, window, stride, extra)
+    cv = pl.cross_validate(folds, window, stride, extra())
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps({"stamp": stamp, "cv": cv}, default=str))
     return cv
