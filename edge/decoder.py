@@ -25,6 +25,17 @@ from edge.config import Config
 NO = vocabulary.NO_GESTURE_INDEX
 
 
+def _check_categories(v: dict[str, int], lo: int, hi: int, unit: str) -> dict[str, int]:
+    """A per-category setting: gesture categories only, each value in [lo, hi]."""
+    known = {c.value for c in vocabulary.Category} - {"none"}
+    for cat, n in v.items():
+        if cat not in known:
+            raise ValueError(f"unknown category {cat!r}; known: {', '.join(sorted(known))}")
+        if not lo <= n <= hi:
+            raise ValueError(f"{cat}: {n} {unit}; {lo} to {hi}")
+    return v
+
+
 class DecoderConfig(Config):
     threshold_scale: float = Field(1.0, gt=0, le=1.5, description="lambda: thresholds are lambda x alpha(C)")
     smoothing: int = Field(1, ge=1, le=40, description="causal moving average over this many windows' probabilities")
@@ -37,13 +48,7 @@ class DecoderConfig(Config):
     @field_validator("open_windows")
     @classmethod
     def _per_category(cls, v: dict[str, int]) -> dict[str, int]:
-        known = {c.value for c in vocabulary.Category} - {"none"}
-        for cat, n in v.items():
-            if cat not in known:
-                raise ValueError(f"unknown category {cat!r}; known: {', '.join(sorted(known))}")
-            if not 1 <= n <= 100:
-                raise ValueError(f"{cat}: {n} windows; 1 to 100")
-        return v
+        return _check_categories(v, 1, 100, "windows")
 
     onset_shift: int | dict[str, int] = Field(
         0, description="frames added to the first window's start -> onset (one number, or one per category: a "
@@ -52,12 +57,10 @@ class DecoderConfig(Config):
     @field_validator("onset_shift")
     @classmethod
     def _shifts(cls, v: int | dict[str, int]) -> int | dict[str, int]:
-        known = {c.value for c in vocabulary.Category} - {"none"}
-        for cat, n in (v.items() if isinstance(v, dict) else [("onset_shift", v)]):
-            if isinstance(v, dict) and cat not in known:
-                raise ValueError(f"unknown category {cat!r}; known: {', '.join(sorted(known))}")
-            if not -200 <= n <= 200:
-                raise ValueError(f"{cat}: {n} frames; -200 to 200")
+        if isinstance(v, dict):
+            return _check_categories(v, -200, 200, "frames")
+        if not -200 <= v <= 200:
+            raise ValueError(f"onset_shift: {v} frames; -200 to 200")
         return v
 
     def shift_for(self, category: str) -> int:
