@@ -10,12 +10,14 @@ from typing import Optional
 
 import typer
 
-from edge.cli.common import _CONNECT, _LISTEN, _MODE, _ZENOH_CFG, _bus_flags, _host_port, _interrupt_on_stop, app
+from edge.cli.common import (
+    _CELL, _CONNECT, _LISTEN, _MODE, _ZENOH_CFG, _bus_flags, _host_port, _interrupt_on_stop, app
+)
 
 
 @app.command()
 def display(
-    cell: Optional[str] = typer.Option(None, "--cell", help="cell id (key chunk)"),
+    cell: Optional[str] = _CELL,
     bind: Optional[str] = typer.Option(None, "--bind", help="HOST:PORT to serve the page on (default "
                                                             "127.0.0.1:8050; port 0: any free one)"),
     station: Optional[list[str]] = typer.Option(None, "--station", help="station to show (repeatable; default: "

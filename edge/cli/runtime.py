@@ -11,7 +11,7 @@ from typing import Optional
 import typer
 
 from edge.cli.common import (
-    _CONNECT, _LISTEN, _MODE, _ZENOH_CFG, _ZENOH_CONFIG, _bus_flags, _interrupt_on_stop, _write_json, app
+    _CELL, _CONNECT, _LISTEN, _MODE, _ZENOH_CFG, _ZENOH_CONFIG, _bus_flags, _interrupt_on_stop, _write_json, app
 )
 
 
@@ -30,7 +30,7 @@ def run(
     speed: Optional[float] = _SPEED,
     hand: Optional[str] = _HAND,
     seed: Optional[int] = _SEED,
-    cell: Optional[str] = typer.Option(None, "--cell", help="cell id (key chunk)"),
+    cell: Optional[str] = _CELL,
     station: Optional[str] = typer.Option(None, "--station", help="station id (key chunk)"),
     model: Optional[Path] = typer.Option(None, "--model", help="ONNX model (default: models/gesture.int8.onnx)"),
     scores: Optional[bool] = typer.Option(None, "--scores/--no-scores", help="publish per-window scores"),
