@@ -25,6 +25,20 @@ GOOD = [f"{v:.7g}" for v in (0.2894853, 2.356808, 0.4081321, -0.3671365, -0.7157
 # ---- SHREC'21 sequences --------------------------------------------------------------------------------------------
 
 
+def parsed_or_refused(path, data: bytes, read):
+    """`data` written to `path` and read: what `read` parsed, or None when it refused it in one line that names
+    the file (hypothesis counts each outcome)."""
+    path.write_bytes(data)
+    try:
+        out = read(path)
+    except InputError as e:
+        event("refused")
+        one_line(e, path)
+        return None
+    event("parsed")
+    return out
+
+
 @st.composite
 def sequence_files(draw) -> bytes:
     """Mostly good 140-value lines, each maybe mutated: a value replaced, values added, dropped or moved to the next
@@ -212,15 +226,10 @@ def delays_files(draw) -> bytes:
 @READER
 @given(data=delays_files())
 def test_delays_files(tmp_path_factory, data):
-    path = tmp_path_factory.mktemp("delays") / "d.json"
-    path.write_bytes(data)
-    try:
-        reported, rate = scoring.read_delays(path)
-    except InputError as e:
-        event("refused")
-        one_line(e, path)
+    got = parsed_or_refused(tmp_path_factory.mktemp("delays") / "d.json", data, scoring.read_delays)
+    if got is None:
         return
-    event("parsed")
+    reported, rate = got
     assert isinstance(rate, float) and 0 < rate <= 1000
     for (seq, iv), frame in reported.items():
         assert all(type(v) is int for v in (seq, iv.start, iv.end, frame)) and vocabulary.is_gesture(iv.label)
@@ -317,15 +326,9 @@ def input_logs(draw) -> bytes:
 def test_controller_input_logs(tmp_path_factory, data):
     from edge.controller.replay import read_inputs
 
-    path = tmp_path_factory.mktemp("inputs") / "in.jsonl"
-    path.write_bytes(data)
-    try:
-        timed = read_inputs(path)
-    except InputError as e:
-        event("refused")
-        one_line(e, path)
+    timed = parsed_or_refused(tmp_path_factory.mktemp("inputs") / "in.jsonl", data, read_inputs)
+    if timed is None:
         return
-    event("parsed")
     for t in timed:
         station, alive = t.message
         assert type(t.arrival_us) is int and 0 <= t.arrival_us <= 2**53 and type(alive) is bool
@@ -337,14 +340,8 @@ def test_controller_input_logs(tmp_path_factory, data):
 def test_keyboard_scripts(tmp_path_factory, data):
     from edge.controller.keyboard import MAX_SCRIPT_S, read_script
 
-    path = tmp_path_factory.mktemp("keys") / "keys.txt"
-    path.write_bytes(data)
-    try:
-        keys = read_script(path)
-    except InputError as e:
-        event("refused")
-        one_line(e, path)
+    keys = parsed_or_refused(tmp_path_factory.mktemp("keys") / "keys.txt", data, read_script)
+    if keys is None:
         return
-    event("parsed")
     times = [k.at_s for k in keys]
     assert all(0 <= t <= MAX_SCRIPT_S for t in times) and times == sorted(times)
