@@ -70,6 +70,31 @@ def timed(call: Callable[[], object], n: int, warmup: int = WARMUP, max_s: float
     return ms
 
 
+def after_idle(call: Callable[[], object], n: int, idle_s: float, warmup: int = 10) -> list[float]:
+    """ms of each of `n` calls, each after `idle_s` s asleep: the live loop's rhythm (it sleeps until the next
+    frame), where the caches and the CPU have gone cold, unlike back-to-back calls."""
+    for _ in range(warmup):
+        call()
+    ms = []
+    for _ in range(n):
+        time.sleep(idle_s)
+        t = time.perf_counter()
+        call()
+        ms.append((time.perf_counter() - t) * 1e3)
+    return ms
+
+
+def idle_reference(n: int, idle_s: float, seed: int = 0) -> dict:
+    """What waking costs this machine, apart from any model: one (40, 64) x (64, 64) float32 numpy product (a
+    window of tokens through one of the encoder's smaller layers) back to back and after `idle_s` asleep."""
+    rng = np.random.default_rng(seed)
+    a = rng.normal(size=(40, 64)).astype(np.float32)
+    b = rng.normal(size=(64, 64)).astype(np.float32)
+    call = lambda: a @ b  # noqa: E731
+    return {"what": "a (40, 64) x (64, 64) float32 numpy matmul", "idle_ms": idle_s * 1e3,
+            "back_to_back": percentiles(timed(call, n, warmup=50)), "after_idle": percentiles(after_idle(call, n, idle_s))}
+
+
 def window_latency(path: Path, cfg: OrtConfig, n: int = 2000, seed: int = 0) -> dict:
     """ms per call (a window, or a stream step) at batch 1, after a warm-up; percentiles and the histogram."""
     model = OnnxModel(path, cfg)

@@ -25,9 +25,11 @@ def draw(fig: dict[str, Any], out: Path) -> dict[str, Path]:
     stem = out.with_suffix("")
     drawn = {"plot": _save(overview(fig), stem.with_suffix(".png")),
              "histograms": _save(histograms(fig), stem.with_name(stem.name + "-hist.png"))}
-    e = fig.get("end_to_end", {})
-    if e.get("events"):
-        drawn["end_to_end_plot"] = _save(end_to_end(e), stem.with_name(stem.name + "-e2e.png"))
+    for i, e in enumerate(fig.get("end_to_end", [])):  # the default model's as -e2e.png, another kind's beside it
+        if e.get("events"):
+            name = "-e2e" if i == 0 else f"-e2e-{e['model'].split(' ')[0].removesuffix('.onnx')}"
+            drawn[f"end_to_end_plot{'' if i == 0 else f'_{i}'}"] = _save(end_to_end(e), stem.with_name(stem.name + name
+                                                                                                            + ".png"))
     rows, _ = validation_rows(fig["validation"])
     if rows:
         drawn["accuracy_plot"] = _save(accuracy(rows), stem.with_name(stem.name + "-accuracy.png"))

@@ -13,7 +13,10 @@ def markdown(fig: dict[str, Any]) -> str:
     lines = [f"Machine: {m['processor']}, {m['cpus']} CPUs, {m['platform']}; Python {m['python']}, ONNX Runtime "
              f"{m['onnxruntime']}. Load average (1, 5, 15 min) {load('load_average_start')} at the start, "
              f"{load('load_average_end')} at the end; started {fig['started_utc']}.", ""]
-    lines += _per_call(fig) + [""] + _end_to_end(fig.get("end_to_end", {})) + [""] + _accuracy(fig)
+    lines += _per_call(fig) + [""]
+    for e in fig.get("end_to_end", []):
+        lines += _end_to_end(e) + [""]
+    lines += _accuracy(fig)
     return "\n".join(lines)
 
 
@@ -46,8 +49,20 @@ def _per_call(fig: dict[str, Any]) -> list[str]:
             out.append(f"| {r['model']}: the whole recognizer (features, ring, ORT, decoder), {r['threads']} thread "
                        f"| frame | {_ms(p['p50'])} | {_ms(p['p95'])} | {_ms(p['p99'])} | {_ms(p['mean'])} (mean) "
                        f"|  |  |  |  |")
-    live = fig.get("live loop")
-    if live:
+    for r in fig["rows"]:
+        idle = r.get("after_idle")
+        if idle:
+            limit_ms = lim["models"][r["model"]]["limit_ms"]
+            out.append(f"| {r['name']}, each call after {idle['idle_ms']:g} ms asleep (the live loop's rhythm) | "
+                       f"{r['unit']} | {_ms(idle['p50'])} | {_ms(idle['p95'])} | {_ms(idle['p99'])} |  |  |  |  | "
+                       f"{idle['p50'] / limit_ms:.1f}x |")
+    ref = lim.get("idle_reference")
+    if ref:
+        hot, cold = ref["back_to_back"], ref["after_idle"]
+        out.append(f"| *this machine waking: {ref['what']}, back to back p50 / p99 {hot['p50'] * 1e3:.0f} / "
+                   f"{hot['p99'] * 1e3:.0f} us; after {ref['idle_ms']:g} ms asleep* | product | {_ms(cold['p50'])} | "
+                   f"{_ms(cold['p95'])} | {_ms(cold['p99'])} |  |  |  |  |  |")
+    for live in fig.get("live loops", []):
         inf, name = live["stages_ms"].get("infer", {}), live["model"]["path"].rsplit("/", 1)[-1]
         model = lim["models"].get(name, {})
         ratio = f"{inf['p50'] / model['limit_ms']:.1f}x" if inf and model else ""
@@ -64,11 +79,12 @@ def _per_call(fig: dict[str, Any]) -> list[str]:
         out.append(f"| *limit for {name}: {v['macs'] / 1e6:.2f} M multiply-adds (from its graph{meta}) at "
                    f"{rate['gflops_best']:.1f} GFLOP/s* | {'window' if v['kind'] == 'window' else 'step'} | "
                    f"{_ms(v['limit_ms'])} |  |  | {_ms(v['limit_ms'] / v['stride'])} |  |  |  | 1.0x |")
-    if live:
+    for live in fig.get("live loops", []):
         out += ["", f"Live loop ({live['model']['path'].rsplit('/', 1)[-1]}, {live['duration_s']:.0f} s of a "
-                    f"{live['sensor_hz']:g} fps replay, {live['input']}): {live['counters']['drops']} dropped, lag "
-                    f"p50 / p99 {live['lag_ms']['p50']:.2f} / {live['lag_ms']['p99']:.2f} ms, "
-                    f"{live['cpu_fraction'] * 100:.1f} % of one core, keeps up: {live['keeps_up']}."]
+                    f"{live['sensor_hz']:g} fps replay, {live['input']}; every window's scores published too): "
+                    f"{live['counters']['drops']} dropped, lag p50 / p99 {live['lag_ms']['p50']:.2f} / "
+                    f"{live['lag_ms']['p99']:.2f} ms, {live['cpu_fraction'] * 100:.1f} % of one core (Zenoh's "
+                    f"threads included), keeps up: {live['keeps_up']}."]
     if fig.get("torch"):
         out += ["", fig["torch"]]
     return out
@@ -76,9 +92,9 @@ def _per_call(fig: dict[str, Any]) -> list[str]:
 
 def _end_to_end(e: dict[str, Any]) -> list[str]:
     if "failed" in e:
-        return [f"End to end: FAILED: {e['failed']}"]
-    if "skipped" in e or not e:
-        return [f"End to end: skipped: {e.get('skipped', 'not run')}."]
+        return [f"End to end ({e['model']}): FAILED: {e['failed']}"]
+    if "skipped" in e:
+        return [f"End to end ({e['model']}): skipped: {e['skipped']}."]
     out = [f"End to end over a loopback router ({e['model']}; router, controller with its cell, runtime replaying "
            f"at the recorded rate and this subscriber, each its own process): {e['recognised']} gestures recognised "
            f"of {len(e['performed'])} performed ({', '.join(e['performed'])}), {e['commands']} commands; bus: "

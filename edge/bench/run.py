@@ -20,7 +20,7 @@ import numpy as np
 import onnxruntime as ort
 from pydantic import Field
 
-from edge.bench import limit, report
+from edge.bench import latency, limit, report
 from edge.bench.variant import Variant, measure
 from edge.config import Config
 from edge.model import DEFAULT_MODEL, SHIPPED_MODELS, ModelContract, OnnxModel
@@ -28,7 +28,7 @@ from edge.model import DEFAULT_MODEL, SHIPPED_MODELS, ModelContract, OnnxModel
 log = logging.getLogger(__name__)
 
 PUBLISHED_MS = 89.0  # Caputo et al., SHREC'21: the reference method's time per window, as published (not measured)
-QUICK = {"calls": 300, "frames": 1000, "live_s": 3.0, "e2e_pairs": 1, "torch_threads": [1]}
+QUICK = {"calls": 300, "frames": 1000, "idle_calls": 50, "live_s": 3.0, "e2e_pairs": 1, "torch_threads": [1]}
 
 
 def shipped_models() -> list[Path]:
@@ -42,8 +42,13 @@ class BenchConfig(Config):
                                "contract's kind runs it (window: per window; stream: per step)")
     calls: int = Field(2000, ge=10, description="timed calls per variant")
     frames: int = Field(5000, ge=0, description="frames pushed through the recognizer per model (0: none)")
-    live_s: float = Field(10.0, ge=0, description="s of the live loop against a paced 120 fps replay (0: none)")
-    e2e_pairs: int = Field(4, ge=0, le=50, description="CROSS/OK pairs performed end to end (0: none)")
+    idle_calls: int = Field(200, ge=0, description="calls per model (first thread setting) timed each after one "
+                            "model frame asleep, as the live loop makes them, and as many of the machine's "
+                            "reference product (0: none)")  # fmt: skip
+    live_s: float = Field(10.0, ge=0, description="s of the live loop against a paced 120 fps replay, per model "
+                          "kind (0: none)")  # fmt: skip
+    e2e_pairs: int = Field(4, ge=0, le=50, description="CROSS/OK pairs performed end to end, per model kind "
+                           "(0: none)")  # fmt: skip
     threads: list[int] = Field(default_factory=lambda: [1, 2], description="ORT intra-op threads per variant")
     torch_threads: list[int] = Field(default_factory=lambda: [1, 2], description="torch eager rows' threads "
                                      "(only where torch imports; [] for none)")
@@ -57,7 +62,22 @@ class BenchConfig(Config):
 def steps(cfg: BenchConfig) -> int:
     """How many times `run` calls `progress` (the CLI's bar)."""
     torch = len(cfg.torch_threads) * sum(1 for p in cfg.models if OnnxModel(p).contract.quantization == "fp32")
-    return 1 + len(cfg.models) * len(cfg.threads) + torch + (cfg.live_s > 0) + (cfg.e2e_pairs > 0)
+    loops = len(loop_models(cfg.models))
+    return 1 + len(cfg.models) * len(cfg.threads) + torch + loops * ((cfg.live_s > 0) + (cfg.e2e_pairs > 0))
+
+
+def loop_models(models: list[Path]) -> list[Path]:
+    """The files the live loop and the end to end run: what the runtime loads by default (by name: a folder of
+    candidates too), then the int8 file of each other kind (the stream model); one file given: that one."""
+    if len(models) == 1:
+        return list(models)
+    contracts = {p: OnnxModel(p).contract for p in models}
+    first = next((p for p in models if p.name == DEFAULT_MODEL.name), models[-1])
+    picked = [first]
+    for p, c in contracts.items():
+        if c.kind not in {contracts[q].kind for q in picked} and c.quantization.startswith("int8"):
+            picked.append(p)
+    return picked
 
 
 def run(cfg: BenchConfig, progress: Callable[[str], None] = lambda step: None) -> dict[str, Any]:
@@ -67,23 +87,26 @@ def run(cfg: BenchConfig, progress: Callable[[str], None] = lambda step: None) -
     contracts = {p: OnnxModel(p).contract for p in cfg.models}
     progress("matrix-product rate")
     fig["limit"] = _limits(cfg, contracts)
+    if cfg.idle_calls:
+        fig["limit"]["idle_reference"] = latency.idle_reference(cfg.idle_calls, 1 / contracts[cfg.models[0]].frame_rate_hz)
     fig["rows"] = _rows(cfg, contracts, progress)
     if cfg.torch_threads and not any(r["engine"] == "torch" for r in fig["rows"]):
         fig["torch"] = ("no torch row: torch does not import here (the train extra)"
                         if importlib.util.find_spec("torch") is None else "no torch row: no fp32 file among the models")
-    # the live loop and end to end run what the runtime loads by default (by name: a folder of candidates too)
-    live = next((p for p in cfg.models if p.name == DEFAULT_MODEL.name), cfg.models[-1])
+    loops = loop_models(cfg.models)
+    fig["live loops"] = []
     if cfg.live_s > 0:
         from edge.runtime import bench as runtime_bench
 
-        progress(f"{live.name}: live loop, {cfg.live_s:g} s")
-        fig["live loop"] = runtime_bench.run(live, duration_s=cfg.live_s)
-    fig["end_to_end"] = _end_to_end(cfg, live, contracts[live].frame_rate_hz, progress)
+        for live in loops:
+            progress(f"{live.name}: live loop, {cfg.live_s:g} s")
+            fig["live loops"].append(runtime_bench.run(live, duration_s=cfg.live_s))
+    fig["end_to_end"] = [_end_to_end(cfg, p, contracts[p].frame_rate_hz, progress) for p in loops]
     fig["validation"] = {p.name: c.training.get("validation") for p, c in contracts.items()}
     fig["published_ms"] = PUBLISHED_MS
     fig["machine"]["load_average_end"] = _load()
     fig["failures"] = [f"{r['name']}: {r['error']}" for r in fig["rows"] if "error" in r]
-    fig["failures"] += [f"end to end: {fig['end_to_end']['failed']}"] if "failed" in fig["end_to_end"] else []
+    fig["failures"] += [f"end to end: {e['failed']}" for e in fig["end_to_end"] if "failed" in e]
     write(cfg.out, fig)
     return fig
 
@@ -107,8 +130,9 @@ def _rows(cfg: BenchConfig, contracts: dict[Path, ModelContract], progress) -> l
     for path, c in contracts.items():
         for threads in cfg.threads:
             progress(f"{path.name}: ORT, {threads} thread(s)")
+            first = threads == cfg.threads[0]
             v = Variant(engine="ort", model=path, threads=threads, calls=cfg.calls,
-                        frames=cfg.frames if threads == cfg.threads[0] else 0)
+                        frames=cfg.frames if first else 0, idle_calls=cfg.idle_calls if first else 0)
             rows.append(_row(v, path, c, measure(v)))
     if not (importlib.util.find_spec("torch") and importlib.util.find_spec("export")):
         return rows
@@ -130,18 +154,18 @@ def _row(v: Variant, path: Path, c: ModelContract, got: dict[str, Any]) -> dict[
 
 def _end_to_end(cfg: BenchConfig, model: Path, rate_hz: float, progress) -> dict[str, Any]:
     if cfg.e2e_pairs == 0:
-        return {"skipped": "not asked for (--e2e-pairs 0)"}
+        return {"model": model.name, "skipped": "not asked for (--e2e-pairs 0)"}
     if importlib.util.find_spec("pybullet") is None:
-        return {"skipped": "the controller's simulated cell needs the cell extra (pybullet)"}
+        return {"model": model.name, "skipped": "the controller's simulated cell needs the cell extra (pybullet)"}
     from edge.bench import e2e  # the soak's monitor, and with it the soak's pictures: the cell extra
     from edge.demo.processes import DemoError
 
     progress(f"{model.name}: end to end, {cfg.e2e_pairs} CROSS/OK pair(s)")
-    work = cfg.out.with_name(cfg.out.stem + "-e2e")  # the recording, the run summary, the logs
+    work = cfg.out.with_name(f"{cfg.out.stem}-e2e-{model.name.removesuffix('.onnx')}")  # recording, summary, logs
     try:
         return e2e.run(model, work, e2e.EndToEndConfig(pairs=cfg.e2e_pairs), rate_hz, echo=log.info)
     except DemoError as e:  # a process died or never came up: the other figures still stand, and are written
-        return {"failed": str(e)}
+        return {"model": model.name, "failed": str(e)}
 
 
 def machine() -> dict[str, Any]:

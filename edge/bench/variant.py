@@ -35,6 +35,7 @@ class Variant(Config):
     spinning: bool = Field(False, description="ORT's busy-wait between ops (off: the runtime's setting)")
     calls: int = Field(2000, ge=10, description="timed calls (windows, or stream steps)")
     frames: int = Field(0, ge=0, description="frames then pushed through the whole recognizer (0: none)")
+    idle_calls: int = Field(0, ge=0, description="calls then timed each after one model frame asleep (0: none)")
     max_s: float = Field(30.0, gt=0, description="s the timed calls may take together; past it the calls so far "
                                                  "are the figures (n says how many)")
     seed: int = 0
@@ -116,6 +117,10 @@ def main(spec: str) -> dict[str, Any]:
     out = latency.percentiles(ms) | info | {"histogram": latency.histogram(ms), "load_ms": load_ms}
     if v.frames and model is not None:
         out["recognizer"] = latency.recognizer_step(model, v.frames, v.seed)
+    if v.idle_calls and model is not None:
+        idle_s = 1 / model.contract.frame_rate_hz
+        out["after_idle"] = latency.percentiles(latency.after_idle(call, v.idle_calls, idle_s)) | {
+            "idle_ms": idle_s * 1e3}
     peak = peak_rss_mb()
     return out | {"peak_rss_mb": round(peak, 1), "rss_delta_mb": round(peak - before_mb, 1)}
 

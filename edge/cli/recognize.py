@@ -108,16 +108,20 @@ def train(
 def benchmark(
     out: Path = typer.Option(Path("runs/benchmark.json"), "--out", help="the figures (JSON); the Markdown table "
                              "(.md) and the pictures (.png, -hist.png, -e2e.png) go beside it"),
-    quick: bool = typer.Option(False, "--quick", help="under a minute: 300 calls per variant, 1000 frames, a 3 s "
-                               "live loop, one CROSS/OK pair end to end, torch on 1 thread"),
+    quick: bool = typer.Option(False, "--quick", help="under a minute: 300 calls per variant, 1000 frames, 50 "
+                               "calls after idle, a 3 s live loop and one CROSS/OK pair end to end per model kind, "
+                               "torch on 1 thread"),
     model: Optional[list[Path]] = typer.Option(None, "--model", help="ONNX model(s) to measure (default: every "
-                                               "shipped models/gesture*.onnx); the live loop and end to end use "
-                                               "the shipped int8 model when measured, else the last"),
+                                               "shipped models/gesture*.onnx); the live loop and end to end run "
+                                               "the default model and the int8 file of each other kind (one "
+                                               "file: that one)"),
     windows: Optional[int] = typer.Option(None, "--windows", min=10, help="timed calls per variant (2000)"),
     frames: Optional[int] = typer.Option(None, "--frames", min=0, help="frames pushed through the recognizer "
                                          "per model (5000)"),
+    idle_calls: Optional[int] = typer.Option(None, "--idle-calls", min=0, help="calls per model timed each after "
+                                             "one model frame asleep, as in the live loop (200; 0: skip)"),
     live: Optional[float] = typer.Option(None, "--live-seconds", min=0, help="s of the paced 120 fps live loop "
-                                         "(10; 0: skip)"),
+                                         "per model kind (10; 0: skip)"),
     e2e_pairs: Optional[int] = typer.Option(None, "--e2e-pairs", min=0, max=50, help="CROSS/OK pairs performed end "
                                             "to end through the router, controller and runtime processes (4; 0: "
                                             "skip)"),
@@ -130,8 +134,8 @@ def benchmark(
     """
     from edge.bench.run import BenchConfig, run, steps
 
-    given = {"out": out, "models": model, "calls": windows, "frames": frames, "live_s": live,
-             "e2e_pairs": e2e_pairs}
+    given = {"out": out, "models": model, "calls": windows, "frames": frames, "idle_calls": idle_calls,
+             "live_s": live, "e2e_pairs": e2e_pairs}
     given = {k: v for k, v in given.items() if v is not None}
     cfg = BenchConfig.quick(**given) if quick else BenchConfig(**given)
     with _progress(steps(cfg)) as step:

@@ -20,8 +20,8 @@ from edge.bench.run import shipped_models
 def quick(tmp_path_factory):
     out = tmp_path_factory.mktemp("bench") / "benchmark.json"
     r = subprocess.run([sys.executable, "-m", "edge.cli", "benchmark", "--quick", "--windows", "50", "--frames",
-                        "200", "--live-seconds", "1", "--out", str(out)], capture_output=True, text=True,
-                       timeout=240)
+                        "200", "--idle-calls", "20", "--live-seconds", "1", "--out", str(out)], capture_output=True,
+                       text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
     return out, r.stdout, json.loads(out.read_text())
 
@@ -35,23 +35,40 @@ def test_quick_has_every_row(quick):
         assert sorted(r["threads"] for r in rows) == [1, 2] and all("error" not in r for r in rows)
         assert all(r["p50"] <= r["p95"] <= r["p99"] and r["peak_rss_mb"] > 0 and r["load_ms"] > 0 for r in rows)
         assert rows[0]["recognizer"]["per_frame"]["n"] == 200
+        assert rows[0]["after_idle"]["n"] == 20 and rows[0]["after_idle"]["idle_ms"] == 20.0 and "after_idle" not in rows[1]
+        assert f"{rows[0]['name']}, each call after 20 ms asleep" in printed
         assert fig["limit"]["models"][name]["macs"] > 1e6  # counted from the graph
         assert f"{name}: ORT" in printed
     if importlib.util.find_spec("torch"):
         assert any(r["engine"] == "torch" and "error" not in r for r in fig["rows"])
         assert "torch eager fp32, 1 thread" in printed
     assert fig["limit"]["matmul"]["gflops_best"] > 0
+    ref = fig["limit"]["idle_reference"]
+    assert ref["back_to_back"]["n"] == ref["after_idle"]["n"] == 20 and "*this machine waking:" in printed
+    kinds = {"gesture.int8.onnx": ("window", 5), "gesture.stream.int8.onnx": ("stream", 1)}
+    assert [live["model"]["path"].rsplit("/", 1)[-1] for live in fig["live loops"]] == list(kinds)  # default first
+    for live in fig["live loops"]:
+        name = live["model"]["path"].rsplit("/", 1)[-1]
+        assert live["model"]["stride"] == kinds[name][1] and live["counters"]["windows"] > 0
+        assert f"| {name}: inference inside the live loop" in printed and f"Live loop ({name}," in printed
     for line in ("published method (Caputo et al., SHREC'21): quoted, not measured", "| window | 89 |",
                  "*limit for", "inference inside the live loop"):
         assert line in printed
     assert (out.with_suffix(".md")).read_text().strip() == printed.split("\nwritten: ")[0].strip()
-    for suffix in ("", "-hist", "-e2e"):
+    for suffix in ("", "-hist", "-e2e", "-e2e-gesture.stream.int8"):
         assert out.with_name(f"benchmark{suffix}.png").stat().st_size > 1000
 
 
 def test_quick_end_to_end_times_each_gesture_through_the_processes(quick):
     _, printed, fig = quick
-    e = fig["end_to_end"]
+    assert [e["model"].split(" ")[0] for e in fig["end_to_end"]] == ["gesture.int8.onnx", "gesture.stream.int8.onnx"]
+    for e in fig["end_to_end"]:
+        _check_end_to_end(e)
+        assert f"End to end over a loopback router ({e['model']};" in printed
+    assert "the decoder's estimated onset to the frame it reported at" in printed
+
+
+def _check_end_to_end(e):
     assert e["performed"] == ["CROSS", "OK"] and e["bus"] == {"gaps": 0, "duplicates": 0}
     assert e["recognised"] >= 1 and all(s.startswith("stopped by SIGINT") or s.startswith("had exited with status 0")
                                         for s in e["processes"].values())
@@ -60,7 +77,6 @@ def test_quick_end_to_end_times_each_gesture_through_the_processes(quick):
         if ev["command"] is not None:
             assert ev["published_ms"] <= ev["command_issued_ms"] <= ev["command_at_subscriber_ms"]
         assert ev["algorithmic_ms"] > 0
-    assert "the decoder's estimated onset to the frame it reported at" in printed
 
 
 def test_validation_figures_print_beside_speed(quick):

@@ -56,13 +56,16 @@ def test_replay_with_the_shipped_model(edge_box):
 
 def test_benchmark_detect_and_score(edge_box):
     _, work, gl = edge_box
-    bench = gl("benchmark", "--windows", "50", "--frames", "200", "--live-seconds", "1", "--out", "b.json")
+    bench = gl("benchmark", "--windows", "50", "--frames", "200", "--idle-calls", "20", "--live-seconds", "1",
+               "--out", "b.json")
     assert bench.returncode == 0, bench.stderr
     figures = json.loads((work / "b.json").read_text())
     shipped = sorted(p.name for p in (edge_venv.ROOT / "models").glob("gesture*.onnx"))
     assert figures["models"] == shipped and {r["model"] for r in figures["rows"]} == set(shipped)
     assert all("error" not in r for r in figures["rows"]) and not any(r["engine"] == "torch" for r in figures["rows"])
-    assert "skipped" in figures["end_to_end"] and "pybullet" in figures["end_to_end"]["skipped"]  # no cell extra
+    assert len(figures["live loops"]) == 2  # the default window model and the stream model
+    assert [e["model"] for e in figures["end_to_end"]] == ["gesture.int8.onnx", "gesture.stream.int8.onnx"]
+    assert all("pybullet" in e["skipped"] for e in figures["end_to_end"]) and figures["end_to_end"]  # no cell extra
     assert gl("synth", "--out", "syn", "--sequences", "2", "--seed", "0").returncode == 0
     det = gl("detect", "syn", "--out", "sub.txt")
     assert det.returncode == 0, det.stderr
