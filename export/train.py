@@ -20,6 +20,7 @@ from tqdm import tqdm
 
 from edge import features, vocabulary
 from edge.decoder import DecoderConfig, decode_windows
+from edge.errors import InputError
 from export import dataset, evaluate
 from export.dataset import IGNORE, AugmentConfig, LabelRule
 from export.model import GestureNet, ModelConfig, count_macs
@@ -45,6 +46,9 @@ class TrainConfig:
     eval_stride: int = 5  # the published stride, what the runtime runs
     class_cap: int = 700  # windows per gesture class per epoch: long static gestures would otherwise dominate
     no_gesture_windows: int = 4000  # "no gesture" windows per epoch (most of the stream is no gesture)
+    hard_negatives: float = 0.0  # share of those drawn from the hand's motion just before and after a gesture
+    hard_negative_frames: int = 100  # "just": a window ending within this many frames (2 s) of a gesture
+    init: str = ""  # a run folder whose model.pt the network starts from (fine-tuning; same architecture)
     label_smoothing: float = 0.05
     seed: int = 0
     threads: int = 2
@@ -62,17 +66,31 @@ def epoch_windows(seqs, cfg: TrainConfig, rng: np.random.Generator):
         feats.append(features.frame_features(pos))
         ends = features.window_ends(len(pos), W, cfg.train_stride)
         labels = dataset.window_labels(ivs, len(pos), ends, W, cfg.rule)
-        picks.append(np.stack([np.full(len(ends), i), ends, labels], axis=1))
+        picks.append(np.stack([np.full(len(ends), i), ends, labels, near_gesture(ivs, ends, cfg.hard_negative_frames)],
+                              axis=1))
     allw = np.concatenate(picks)
     chosen = []
     for c in range(len(vocabulary.CLASSES)):
         idx = np.flatnonzero(allw[:, 2] == c)
-        cap = cfg.no_gesture_windows if c == vocabulary.NO_GESTURE_INDEX else cfg.class_cap
-        if len(idx):
-            chosen.append(rng.choice(idx, size=min(cap, len(idx)), replace=False))
+        if c != vocabulary.NO_GESTURE_INDEX:
+            chosen.append(rng.choice(idx, size=min(cfg.class_cap, len(idx)), replace=False))
+            continue
+        # the hard ones (a hand forming or leaving a shape around a gesture) first, up to their share
+        near = idx[allw[idx, 3] == 1]
+        hard = rng.choice(near, size=min(round(cfg.hard_negatives * cfg.no_gesture_windows), len(near)), replace=False)
+        rest = np.setdiff1d(idx, hard)
+        chosen += [hard, rng.choice(rest, size=min(cfg.no_gesture_windows - len(hard), len(rest)), replace=False)]
     chosen = np.concatenate(chosen)
     rng.shuffle(chosen)
-    return feats, allw[chosen]
+    return feats, allw[chosen][:, :3]
+
+
+def near_gesture(intervals, ends: np.ndarray, frames: int) -> np.ndarray:
+    """1 for windows (by 1-based end frame) ending within `frames` before a gesture's start or after its end."""
+    near = np.zeros(len(ends), dtype=np.int64)
+    for iv in intervals:
+        near |= (ends >= iv.start - frames) & (ends <= iv.end + frames)
+    return near
 
 
 def gather(feats, rows: np.ndarray, window: int) -> torch.Tensor:
@@ -125,6 +143,8 @@ def train(cfg: TrainConfig) -> dict:
         train_seqs = train_seqs + extra
         train_ids = list(train_ids) + [s.id for s in extra]
     net = GestureNet(cfg.model)
+    if cfg.init:
+        _start_from(net, Path(cfg.init))
     params = sum(p.numel() for p in net.parameters())
     log.info("model: %d parameters, %.1f M multiply-adds per window", params, count_macs(cfg.model) / 1e6)
     log.info("train %d sequences, validation %d: %s", len(train_seqs), len(val_seqs), val_ids)
@@ -153,6 +173,20 @@ def train(cfg: TrainConfig) -> dict:
                "best": best, "train_ids": train_ids, "val_ids": val_ids}
     (out / "train.json").write_text(json.dumps(summary, indent=1))
     return summary
+
+
+def _start_from(net: GestureNet, run: Path) -> None:
+    path = run / "model.pt"
+    try:
+        state = torch.load(path, map_location="cpu")
+    except (OSError, RuntimeError) as e:
+        raise InputError(path, f"cannot read the --init checkpoint: {e}", field="init") from None
+    try:
+        net.load_state_dict(state)
+    except RuntimeError as e:
+        first = str(e).splitlines()[0] if str(e) else type(e).__name__
+        raise InputError(path, f"not this architecture's checkpoint ({first})", field="init") from None
+    log.info("starting from %s", path)
 
 
 def _train_epoch(net, opt, feats, rows, cfg: TrainConfig, epoch: int) -> float:
