@@ -98,6 +98,10 @@ class ControllerConfig(Config):
     robot: SimCellConfig = SimCellConfig()
     zenoh: ZenohConfig = ZenohConfig()
     state_period_s: float = Field(0.1, gt=0, le=10, description="CobotState publication period, s")
+    input_poll_s: float = Field(0.001, gt=0, le=0.1,
+                                description="s the loop sleeps at most between looks at its inbox: a gesture is acted "
+                                            "on within this of its arrival, not at the next physics step (1/240 s "
+                                            "later at worst); each look at an empty inbox costs microseconds")
     inbox_size: int = Field(256, ge=8, le=65_536,
                             description="samples queued per station and topic (and again for each station's hold "
                                         "lane) before new ones are dropped and counted: a flood on one station's "

@@ -98,25 +98,29 @@ class ControllerService:
         end = float("inf") if duration_s is None else t0 + duration_s
         try:
             while not (stop is not None and stop.is_set()) and time.monotonic() < end:
-                with self.timer.section("receive"):
-                    self._drain()
+                started = time.perf_counter()
+                if self._drain():  # timed when there was something: most looks find the inbox empty
+                    self.timer.add("receive", time.perf_counter() - started)
                 due = int((time.monotonic() - t0) / dt) - steps
                 if due > MAX_CATCH_UP_STEPS:  # fell behind the wall clock: let the simulation run slower instead
                     t0 += (due - MAX_CATCH_UP_STEPS) * dt
                     self.counters["late_steps"] += due - MAX_CATCH_UP_STEPS
                     due = MAX_CATCH_UP_STEPS
-                with self.timer.section("act"):
-                    for _ in range(max(0, due)):
-                        self._urgent()
-                        self._publish(self.loop.step(_now_us()))
-                        steps += 1
+                if due > 0:
+                    with self.timer.section("act"):
+                        for _ in range(due):
+                            self._urgent()
+                            self._publish(self.loop.step(_now_us()))
+                            steps += 1
                 if time.monotonic() >= next_state:
                     next_state += self.cfg.state_period_s
                     self.pub["state"].put(self.loop.state_message(_now_us()).to_bytes())
                 if time.monotonic() >= next_status:
                     next_status += STATUS_EVERY_S
                     self._prepare_status()
-                time.sleep(max(0.0, t0 + (steps + 1) * dt - time.monotonic()))
+                # until the next physics step, but no longer than input_poll_s: what arrives meanwhile is taken
+                # (and a command issued) on the next iteration, not a whole step late
+                time.sleep(max(0.0, min(self.cfg.input_poll_s, t0 + (steps + 1) * dt - time.monotonic())))
         except KeyboardInterrupt:
             log.info("interrupted")
         finally:
@@ -128,8 +132,8 @@ class ControllerService:
         return {**self.counters, "drops": sum(self.inbox.drops.values()), **drops, **dict(self.loop.grammar.counters),
                 "latency_ms": self.timer.summary_ms()}
 
-    def _drain(self) -> None:
-        """Holds and liveliness first, then the latest heartbeats, then each station's inputs in turn."""
+    def _drain(self) -> int:
+        """Holds and liveliness first, then the latest heartbeats, then each station's inputs in turn; how many."""
         first, beats, rest = self.inbox.take()
         for item in first:
             self._item(item)
@@ -138,6 +142,7 @@ class ControllerService:
         for item in rest:
             self._urgent()
             self._item(item)
+        return len(first) + len(beats) + len(rest)
 
     def _urgent(self) -> None:
         """Holds (and liveliness changes) that arrived while this iteration was busy: now, not next iteration."""
