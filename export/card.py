@@ -47,8 +47,7 @@ def _render_candidate(s: dict) -> str:
              f"{t['params']:,} parameters, {t['macs'] / 1e6:.1f} M multiply-adds per whole window.", "",
              "Data: SHREC'21 training set, revised annotations (Caputo et al., Computers & Graphics 99, 2021); ",
              "sequence 64's `TAP;1135;162` repaired to 1135;1162. The test half (109-180) was never used.",
-             f"Training: {t['epochs']} epochs, augmentation `{json.dumps(t.get('augment'))}`, window labels "
-             f"`{json.dumps(t.get('rule'))}` (export/dataset.py).", "",
+             _training_line(t), "",
              "## Files", "", "| file | kind | bytes | sha256 |", "|---|---|---|---|"]
     for name, f in s["files"].items():
         kind = "window, stride %d" % window["stride"] if "window" in name else "stream, stride %d" % stream["stride"]
@@ -117,3 +116,14 @@ def _render_candidate(s: dict) -> str:
               + ", ".join(f"{kind} {', '.join(f'{a:.3f}' for a in s['kinds'][kind]['int8_vs_fp32_event_agreement'])}"
                           for kind in ("stream", "window")), ""]
     return "\n".join(lines)
+
+
+def _training_line(t: dict) -> str:
+    rule = f"window labels `{json.dumps(t.get('rule'))}` (export/dataset.py)."
+    first = t.get("fine_tuned_from")
+    if not first:
+        return f"Training: {t['epochs']} epochs, augmentation `{json.dumps(t.get('augment'))}`, {rule}"
+    return (f"Training, in two stages (export/reproduce.py): {first['epochs']} epochs from scratch, augmentation "
+            f"`{json.dumps(first['augment'])}`; then {t['epochs']} epochs from those weights at learning rate "
+            f"{first['lr']:g}, {first['hard_negatives'] * 100:.0f} % of the no-gesture windows from the 2 s around "
+            f"gestures (hard negatives), augmentation `{json.dumps(t.get('augment'))}`; {rule}")

@@ -85,7 +85,8 @@ def ship(data: str | Path, cv_runs: list[Path], final: Path | None, out: Path, r
     summary: dict = {"kinds": {}, "validation": [], "val_ids": [], "final_train_ids": info_f["train_ids"],
                      "training": {"params": info_f["params"], "macs": info_f["macs"],
                                   "epochs": info_f["config"]["epochs"], "architecture": net_f.cfg.to_dict(),
-                                  "augment": info_f["config"].get("augment"), "rule": info_f["config"].get("rule")}}
+                                  "augment": info_f["config"].get("augment"), "rule": info_f["config"].get("rule"),
+                                  "fine_tuned_from": _first_stage(info_f["config"])}}
     exported: dict[str, dict[str, Path]] = {}
     for kind, stride in KINDS:
         folds = [pl.fold_set(net, info, seqs, rule, stride) for net, info in runs]
@@ -123,6 +124,16 @@ def ship(data: str | Path, cv_runs: list[Path], final: Path | None, out: Path, r
     (out / "README.md").write_text(card.render(summary, first_release=True))
     log.info("wrote %s and %s", out / "README.md", report)
     return summary
+
+
+def _first_stage(config: dict) -> dict | None:
+    """A fine-tuned run's first stage (export.reproduce.fine_tune_config): its epochs, and the second stage's
+    settings; None for a run trained from scratch."""
+    if not config.get("init"):
+        return None
+    first = json.loads((Path(config["init"]) / "train.json").read_text())["config"]
+    return {"run": config["init"], "epochs": first["epochs"], "augment": first.get("augment"), "lr": config["lr"],
+            "hard_negatives": config.get("hard_negatives"), "extra_data": config.get("extra_data")}
 
 
 def parity(net, exported: dict[str, dict[str, Path]], seqs: list[dataset.Sequence]) -> dict:

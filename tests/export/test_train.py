@@ -75,3 +75,16 @@ def test_fine_tuning_starts_from_a_run_and_refuses_another_architecture(tmp_path
     other.init = str(tmp_path / "missing")
     with pytest.raises(InputError, match=r"missing/model.pt: init: cannot read"):
         train(other)
+
+
+def test_the_second_stage_starts_from_the_first(tmp_path):
+    from pathlib import Path
+
+    from export.reproduce import FINE_TUNE, fine_tune_config
+
+    first = TrainConfig(data="d", out="runs/fold0", fold=0, epochs=16, threads=1, extra_data="synth54")
+    fine = fine_tune_config(first, Path("runs/fine/fold0"), Path("synth108"))
+    assert (fine.init, fine.out, fine.fold, fine.data, fine.threads, fine.extra_data) == (
+        "runs/fold0", "runs/fine/fold0", 0, "d", 1, "synth108")
+    assert fine.epochs == FINE_TUNE and fine.lr < first.lr and fine.hard_negatives == 0.5 > first.hard_negatives
+    assert fine.augment.yaw_deg > first.augment.yaw_deg and fine.augment.tilt_deg > first.augment.tilt_deg
