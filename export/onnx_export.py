@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import onnx
+import onnx.numpy_helper
 import torch
 
 from edge import features, skeleton, vocabulary
@@ -60,11 +61,36 @@ def make_contract(net: GestureNet, model_id: str, stride: int, alpha, thresholds
     )
 
 
+TINY_WEIGHT = 1e-12  # below this a weight is zero (export.onnx_export.flush_tiny)
+
+
+def flush_tiny(m: onnx.ModelProto, below: float = TINY_WEIGHT) -> int:
+    """Set the float32 initializers smaller than `below` in magnitude to exact zero; how many there were.
+
+    Weight decay drives a dead attention head's weights toward zero without ever reaching it: after fine-tuning,
+    whole columns of four layers' QKV weights sat at 1e-27 to 1e-41, many of them subnormal, and on x86 every
+    multiply by a subnormal takes a slow path (the stream step ran at 1.1 ms instead of 0.6). Below 1e-12 a weight
+    is five orders of magnitude under float32's resolution for a unit-scale activation: zero changes no output."""
+    flushed = 0
+    for t in m.graph.initializer:
+        if t.data_type != onnx.TensorProto.FLOAT:
+            continue
+        a = onnx.numpy_helper.to_array(t)
+        tiny = (a != 0) & (np.abs(a) < below)
+        if tiny.any():
+            flushed += int(tiny.sum())
+            t.CopyFrom(onnx.numpy_helper.from_array(np.where(tiny, np.float32(0), a).astype(np.float32), t.name))
+    return flushed
+
+
 def write_metadata(path: str | Path, contract: ModelContract) -> None:
-    """Put the contract into the file's metadata (replacing an older one), and strip the build machine's traces
-    (torch's per-node stack traces and source paths: a shipped file must not say where it was built)."""
+    """Put the contract into the file's metadata (replacing an older one), strip the build machine's traces
+    (torch's per-node stack traces and source paths: a shipped file must not say where it was built) and flush
+    tiny weights to zero (`flush_tiny`)."""
     m = onnx.load(str(path))
     strip_nodes(m)
+    if n := flush_tiny(m):
+        log.info("%s: %d weights under %g set to zero", path, n, TINY_WEIGHT)
     keep = [p for p in m.metadata_props if p.key != METADATA_KEY]
     del m.metadata_props[:]
     m.metadata_props.extend(keep)

@@ -1,4 +1,6 @@
 import numpy as np
+import onnx
+import onnx.numpy_helper
 import torch
 
 from edge import features, vocabulary
@@ -79,3 +81,29 @@ def test_a_model_without_or_with_foreign_metadata_is_refused(tiny, tmp_path):
     onnx_export.write_metadata(tmp_path / "bare.onnx", contract.model_copy(update={"classes": ["A", "B"]}))
     with pytest.raises(InputError, match=r"bare\.onnx: model metadata classes \['A', 'B'\] does not match"):
         OnnxModel(tmp_path / "bare.onnx")
+
+
+def test_tiny_weights_are_exported_as_zero(tmp_path):
+    """Weights that weight decay left at 1e-30 (dead attention heads) are written as exact zeros: the same
+    probabilities, and no subnormal multiply in the graph."""
+    import torch
+
+    from export.model import GestureNet, ModelConfig
+
+    torch.manual_seed(0)
+    net = GestureNet(ModelConfig(window=12, gcn_channels=(8, 8), d_model=16, heads=4, layers=2, ffn=32)).eval()
+    with torch.no_grad():
+        net.blocks[1].qkv.weight[:8] = 1e-30  # a dead head's query weights
+        net.blocks[1].qkv.bias[:8] = 3e-41  # subnormal
+    from edge.decoder import DecoderConfig
+
+    contract = onnx_export.make_contract(net, "tiny-flush", 3, np.zeros(18), np.zeros(18), DecoderConfig(), {})
+    path = onnx_export.export_fp32(net, tmp_path / "f.onnx", contract)
+    weights = [onnx.numpy_helper.to_array(t) for t in onnx.load(str(path)).graph.initializer
+               if t.data_type == onnx.TensorProto.FLOAT]
+    assert sum(int(((w != 0) & (np.abs(w) < onnx_export.TINY_WEIGHT)).sum()) for w in weights) == 0
+    assert sum(int((w == 0).sum()) for w in weights) >= 8 * 16 + 8  # the head's weights and biases, now zero
+    x = features.window_features(np.random.default_rng(0).normal(size=(4, 12, 20, 9)).astype(np.float32))
+    assert onnx_export.parity_torch_vs_ort(net, path, x) < 1e-5
+    m = onnx.load(str(path))
+    assert onnx_export.flush_tiny(m) == 0  # nothing left to flush

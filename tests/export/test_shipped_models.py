@@ -35,3 +35,15 @@ def test_no_absolute_path_and_no_node_metadata(path):
     m = onnx.load(str(path))
     assert sum(len(n.metadata_props) + bool(n.doc_string) for n in m.graph.node) == 0
     assert METADATA_KEY in {p.key for p in m.metadata_props}
+
+
+@pytest.mark.parametrize("path", MODELS, ids=lambda p: p.name)
+def test_no_subnormal_or_tiny_weight(path):
+    """A weight decayed to 1e-40 is zero in effect but halves the speed on x86 (export.onnx_export.flush_tiny)."""
+    import numpy as np
+
+    from export.onnx_export import TINY_WEIGHT
+
+    m = onnx.load(str(path))
+    weights = [onnx.numpy_helper.to_array(t) for t in m.graph.initializer if t.data_type == onnx.TensorProto.FLOAT]
+    assert sum(int(((w != 0) & (np.abs(w) < TINY_WEIGHT)).sum()) for w in weights) == 0
