@@ -67,7 +67,9 @@ def _per_call(fig: dict[str, Any]) -> list[str]:
         model = lim["models"].get(name, {})
         ratio = f"{inf['p50'] / model['limit_ms']:.1f}x" if inf and model else ""
         per = ("window" if model.get("kind") == "window" else "step") if model else "call"
-        out.append(f"| {name}: inference inside the live loop ({live['sensor_hz']:g} fps paced replay, one core) | "
+        scored = ", scores published" if live.get("scores_published") else ""
+        out.append(f"| {name}: inference inside the live loop ({live['sensor_hz']:g} fps paced replay, one core"
+                   f"{scored}) | "
                    f"{per} | {_ms(inf.get('p50'))} | {_ms(inf.get('p95'))} | {_ms(inf.get('p99'))} |  |  |  |  | "
                    f"{ratio} |")
     window_limit = next((v["limit_ms"] for v in lim["models"].values() if v["kind"] == "window"), None)
@@ -81,7 +83,9 @@ def _per_call(fig: dict[str, Any]) -> list[str]:
                    f"{_ms(v['limit_ms'])} |  |  | {_ms(v['limit_ms'] / v['stride'])} |  |  |  | 1.0x |")
     for live in fig.get("live loops", []):
         out += ["", f"Live loop ({live['model']['path'].rsplit('/', 1)[-1]}, {live['duration_s']:.0f} s of a "
-                    f"{live['sensor_hz']:g} fps replay, {live['input']}; every window's scores published too): "
+                    f"{live['sensor_hz']:g} fps replay, {live['input']}; "
+                    + ("every window's scores published too" if live.get("scores_published") else
+                       "publishing as the runtime does by default: events, heartbeat, status") + "): "
                     f"{live['counters']['drops']} dropped, lag p50 / p99 {live['lag_ms']['p50']:.2f} / "
                     f"{live['lag_ms']['p99']:.2f} ms, {live['cpu_fraction'] * 100:.1f} % of one core (Zenoh's "
                     f"threads included), keeps up: {live['keeps_up']}."]

@@ -63,7 +63,7 @@ def steps(cfg: BenchConfig) -> int:
     """How many times `run` calls `progress` (the CLI's bar)."""
     torch = len(cfg.torch_threads) * sum(1 for p in cfg.models if OnnxModel(p).contract.quantization == "fp32")
     loops = len(loop_models(cfg.models))
-    return 1 + len(cfg.models) * len(cfg.threads) + torch + loops * ((cfg.live_s > 0) + (cfg.e2e_pairs > 0))
+    return 1 + len(cfg.models) * len(cfg.threads) + torch + loops * (2 * (cfg.live_s > 0) + (cfg.e2e_pairs > 0))
 
 
 def loop_models(models: list[Path]) -> list[Path]:
@@ -98,9 +98,10 @@ def run(cfg: BenchConfig, progress: Callable[[str], None] = lambda step: None) -
     if cfg.live_s > 0:
         from edge.runtime import bench as runtime_bench
 
-        for live in loops:
-            progress(f"{live.name}: live loop, {cfg.live_s:g} s")
-            fig["live loops"].append(runtime_bench.run(live, duration_s=cfg.live_s))
+        for live in loops:  # as the runtime publishes by default, then with every window's scores (worst case)
+            for scores in (False, True):
+                progress(f"{live.name}: live loop{', scores too' if scores else ''}, {cfg.live_s:g} s")
+                fig["live loops"].append(runtime_bench.run(live, duration_s=cfg.live_s, scores=scores))
     fig["end_to_end"] = [_end_to_end(cfg, p, contracts[p].frame_rate_hz, progress) for p in loops]
     fig["validation"] = {p.name: c.training.get("validation") for p, c in contracts.items()}
     fig["published_ms"] = PUBLISHED_MS

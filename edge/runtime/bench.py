@@ -36,13 +36,15 @@ log = logging.getLogger(__name__)
 
 
 def run(model: str | Path = DEFAULT_MODEL, input: str | Path | None = None, duration_s: float = 10.0,
-              sensor_hz: float = 120.0, core: int | None = 0, ort: OrtConfig | None = None) -> dict[str, Any]:
+              sensor_hz: float = 120.0, core: int | None = 0, ort: OrtConfig | None = None,
+              scores: bool = True) -> dict[str, Any]:
     """Run the loop against a `sensor_hz` live-paced replay of `input` (default: SHREC'21 sequence 1 when unpacked,
-    else a synthetic moving hand) for `duration_s`, pinned to CPU `core` (None: not pinned)."""
+    else a synthetic moving hand) for `duration_s`, pinned to CPU `core` (None: not pinned); `scores`: every
+    window's probabilities published too (the worst case), else what the runtime publishes by default."""
     cfg = RuntimeConfig(
         cell="bench", station="s1", model=Path(model), inference=ort or OrtConfig(),
         source=ReplayConfig(input=Path("unused"), speed=1.0),
-        publish=PublishConfig(scores=True),  # publish every window too: the worst case for the loop
+        publish=PublishConfig(scores=scores),  # every window too: the worst case for the loop
         zenoh=ZenohConfig(listen=["tcp/127.0.0.1:0"]),  # no peer to find: the publishers' cost without the network
     )
     loaded = loop.load_model(cfg)  # a bad model path fails here, before any work
@@ -73,6 +75,7 @@ def run(model: str | Path = DEFAULT_MODEL, input: str | Path | None = None, dura
         "lag_ms": {k: round(v, 4) for k, v in lag.items() if k != "n"},
         "stages_ms": {s: {k: round(v, 4) for k, v in p.items() if k != "n"} for s, p in lat.items() if s != "lag"},
         "cpu_fraction": round(cpu_s / result.wall_s, 3),  # of one core, all threads (Zenoh's included)
+        "scores_published": scores,
         "keeps_up": result.counters["drops"] == 0 and lag["p99"] < period_ms,
     }
 

@@ -46,11 +46,14 @@ def test_quick_has_every_row(quick):
     ref = fig["limit"]["idle_reference"]
     assert ref["back_to_back"]["n"] == ref["after_idle"]["n"] == 20 and "*this machine waking:" in printed
     kinds = {"gesture.int8.onnx": ("window", 5), "gesture.stream.int8.onnx": ("stream", 1)}
-    assert [live["model"]["path"].rsplit("/", 1)[-1] for live in fig["live loops"]] == list(kinds)  # default first
+    loops = [(live["model"]["path"].rsplit("/", 1)[-1], live["scores_published"]) for live in fig["live loops"]]
+    assert loops == [(name, scores) for name in kinds for scores in (False, True)]  # the default first
     for live in fig["live loops"]:
         name = live["model"]["path"].rsplit("/", 1)[-1]
         assert live["model"]["stride"] == kinds[name][1] and live["counters"]["windows"] > 0
-        assert f"| {name}: inference inside the live loop" in printed and f"Live loop ({name}," in printed
+        assert f"| {name}: inference inside the live loop (120 fps paced replay, one core) |" in printed
+        assert f"| {name}: inference inside the live loop (120 fps paced replay, one core, scores published) |" in printed
+        assert f"Live loop ({name}," in printed
     for line in ("published method (Caputo et al., SHREC'21): quoted, not measured", "| window | 89 |",
                  "*limit for", "inference inside the live loop"):
         assert line in printed

@@ -63,7 +63,7 @@ def test_benchmark_detect_and_score(edge_box):
     shipped = sorted(p.name for p in (edge_venv.ROOT / "models").glob("gesture*.onnx"))
     assert figures["models"] == shipped and {r["model"] for r in figures["rows"]} == set(shipped)
     assert all("error" not in r for r in figures["rows"]) and not any(r["engine"] == "torch" for r in figures["rows"])
-    assert len(figures["live loops"]) == 2  # the default window model and the stream model
+    assert len(figures["live loops"]) == 4  # the default window model and the stream model, scores off and on
     assert [e["model"] for e in figures["end_to_end"]] == ["gesture.int8.onnx", "gesture.stream.int8.onnx"]
     assert all("pybullet" in e["skipped"] for e in figures["end_to_end"]) and figures["end_to_end"]  # no cell extra
     assert gl("synth", "--out", "syn", "--sequences", "2", "--seed", "0").returncode == 0
