@@ -51,7 +51,7 @@ def skip_reason(example: str) -> str | None:
     if words[0] == "make":
         return "a make target (make test is this suite; make demo runs in tests/edge/test_demo.py)"
     if words[:2] == ["gesturelink", "train"]:
-        return "= make train: about 45 minutes on 2 cores"
+        return "= make train: about 100 minutes on 2 cores"
     if words[:2] == ["gesturelink", "demo"]:
         return "= make demo: the same command runs in tests/edge/test_demo.py"
     if words[:2] == ["gesturelink", "drill"]:
