@@ -28,7 +28,7 @@ from edge.model import DEFAULT_MODEL, SHIPPED_MODELS, ModelContract, OnnxModel
 log = logging.getLogger(__name__)
 
 PUBLISHED_MS = 89.0  # Caputo et al., SHREC'21: the reference method's time per window, as published (not measured)
-QUICK = {"calls": 300, "frames": 1000, "idle_calls": 50, "live_s": 3.0, "e2e_pairs": 1, "torch_threads": [1]}
+QUICK = {"calls": 200, "frames": 500, "idle_calls": 30, "live_s": 2.0, "e2e_pairs": 1, "torch_threads": [1]}
 
 
 def shipped_models() -> list[Path]:

@@ -108,8 +108,8 @@ def train(
 def benchmark(
     out: Path = typer.Option(Path("runs/benchmark.json"), "--out", help="the figures (JSON); the Markdown table "
                              "(.md) and the pictures (.png, -hist.png, -e2e.png) go beside it"),
-    quick: bool = typer.Option(False, "--quick", help="under a minute: 300 calls per variant, 1000 frames, 50 "
-                               "calls after idle, a 3 s live loop and one CROSS/OK pair end to end per model kind, "
+    quick: bool = typer.Option(False, "--quick", help="under a minute: 200 calls per variant, 500 frames, 30 "
+                               "calls after idle, 2 s live loops and one CROSS/OK pair end to end per model kind, "
                                "torch on 1 thread"),
     model: Optional[list[Path]] = typer.Option(None, "--model", help="ONNX model(s) to measure (default: every "
                                                "shipped models/gesture*.onnx); the live loop and end to end run "
