@@ -124,11 +124,13 @@ def export_fp32(net: GestureNet, path: str | Path, contract: ModelContract) -> P
 
 
 def quantize_dynamic(fp32: Path, out: Path, contract: ModelContract) -> Path:
-    """Dynamic int8 on MatMul: weights int8 offline, activations quantized per call (no calibration needed)."""
+    """Dynamic int8 on MatMul: weights int8 offline, one scale per output column, activations quantized per call
+    (no calibration needed). Per column, not per tensor: with one scale per matrix the stream models' fold-1
+    Jaccard fell from 0.927 (fp32) to 0.903; per column it is 0.927 again, for about 10 % more time per step."""
     from onnxruntime.quantization import QuantType, quantize_dynamic as qd
 
-    qd(str(fp32), str(out), op_types_to_quantize=["MatMul"], weight_type=QuantType.QInt8, per_channel=False)
-    write_metadata(out, contract.model_copy(update={"quantization": "int8-dynamic-matmul"}))
+    qd(str(fp32), str(out), op_types_to_quantize=["MatMul"], weight_type=QuantType.QInt8, per_channel=True)
+    write_metadata(out, contract.model_copy(update={"quantization": "int8-dynamic-matmul-per-channel"}))
     return out
 
 
