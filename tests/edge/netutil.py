@@ -25,3 +25,14 @@ def wait_until(pred, timeout: float = 5.0) -> bool:
             return True
         time.sleep(0.02)
     return False
+
+
+def listening(ep: str) -> bool:
+    """Whether something accepts TCP connections on `ep` ("tcp/host:port"): connect to a runtime only once it listens,
+    rather than rely on Zenoh's connect retries (backing off to seconds apart on a loaded CI box)."""
+    host, port = ep.removeprefix("tcp/").rsplit(":", 1)
+    try:
+        with socket.create_connection((host, int(port)), timeout=0.5):
+            return True
+    except OSError:
+        return False

@@ -20,7 +20,7 @@ from edge.runtime.leap import LeapConfig, LeapSource
 from edge.runtime.loop import run
 from edge.skeleton import JOINTS, leap_hand_to_joints
 from edge.synth import rotations as rot
-from tests.edge.netutil import endpoint, wait_until
+from tests.edge.netutil import endpoint, listening, wait_until
 from tests.edge.runtime import leapc_double as double
 
 MODES = frames.TRACKING_MODES
@@ -187,9 +187,10 @@ def test_a_lost_device_closes_the_open_gesture_says_no_sensor_and_recognition_re
         replies = bus.query_json(other, "gesturelink/c1/s1/status", 1.0)
         return replies[0]["counters"] if replies else {}
 
-    with bus.open_session(bus.ZenohConfig(connect=[ep])) as other:
-        worker.start()
-        try:
+    worker.start()
+    try:
+        assert wait_until(lambda: listening(ep), 20), "the runtime never listened"
+        with bus.open_session(bus.ZenohConfig(connect=[ep])) as other:
             events = double.tracking_events(real_frames[:200], frame)
             double.SERVICE.feed(*events)
             assert wait_until(lambda: status(other).get("frames", 0) > 0, 20)
@@ -200,10 +201,10 @@ def test_a_lost_device_closes_the_open_gesture_says_no_sensor_and_recognition_re
             double.SERVICE.feed(double.DeviceEvent(), *double.tracking_events(real_frames[200:300], frame,
                                                                               t0_us=later))
             assert wait_until(lambda: status(other).get("no_sensor") == 0 and status(other)["frames"] > 200, 20)
-        finally:
-            stop.set()  # seen when the next frame arrives: a live source blocks until then (Ctrl-C does not)
-            double.SERVICE.feed(*double.tracking_events(real_frames[:1], frame, t0_us=double.get_now() + 10**7))
-            worker.join(10)
+    finally:
+        stop.set()  # seen when the next frame arrives: a live source blocks until then (Ctrl-C does not)
+        double.SERVICE.feed(*double.tracking_events(real_frames[:1], frame, t0_us=double.get_now() + 10**7))
+        worker.join(10)
     lost = [r.getMessage() for r in caplog.records if "sensor lost" in r.getMessage()]
     assert lost and "no open gesture" not in lost[0], lost  # the tiny model always has one open: it was closed
     assert results and results[0].counters["sensor_lost"] == 1 and results[0].counters["frames"] > 200
