@@ -61,22 +61,24 @@ class BenchConfig(Config):
 
 def steps(cfg: BenchConfig) -> int:
     """How many times `run` calls `progress` (the CLI's bar)."""
-    torch = len(cfg.torch_threads) * sum(1 for p in cfg.models if OnnxModel(p).contract.quantization == "fp32")
-    loops = len(loop_models(cfg.models))
+    contracts = {p: OnnxModel(p).contract for p in cfg.models}
+    torch = len(cfg.torch_threads) * sum(1 for c in contracts.values() if c.quantization == "fp32")
+    loops = len(loop_models(contracts))
     return 1 + len(cfg.models) * len(cfg.threads) + torch + loops * (2 * (cfg.live_s > 0) + (cfg.e2e_pairs > 0))
 
 
-def loop_models(models: list[Path]) -> list[Path]:
+def loop_models(contracts: dict[Path, ModelContract]) -> list[Path]:
     """The files the live loop and the end to end run: what the runtime loads by default (by name: a folder of
     candidates too), then the int8 file of each other kind (the stream model); one file given: that one."""
+    models = list(contracts)
     if len(models) == 1:
-        return list(models)
-    contracts = {p: OnnxModel(p).contract for p in models}
-    first = next((p for p in models if p.name == DEFAULT_MODEL.name), models[-1])
-    picked = [first]
+        return models
+    picked = [next((p for p in models if p.name == DEFAULT_MODEL.name), models[-1])]
+    kinds = {contracts[picked[0]].kind}
     for p, c in contracts.items():
-        if c.kind not in {contracts[q].kind for q in picked} and c.quantization.startswith("int8"):
+        if c.kind not in kinds and c.quantization.startswith("int8"):
             picked.append(p)
+            kinds.add(c.kind)
     return picked
 
 
@@ -93,7 +95,7 @@ def run(cfg: BenchConfig, progress: Callable[[str], None] = lambda step: None) -
     if cfg.torch_threads and not any(r["engine"] == "torch" for r in fig["rows"]):
         fig["torch"] = ("no torch row: torch does not import here (the train extra)"
                         if importlib.util.find_spec("torch") is None else "no torch row: no fp32 file among the models")
-    loops = loop_models(cfg.models)
+    loops = loop_models(contracts)
     fig["live loops"] = []
     if cfg.live_s > 0:
         from edge.runtime import bench as runtime_bench

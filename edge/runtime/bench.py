@@ -44,7 +44,7 @@ def run(model: str | Path = DEFAULT_MODEL, input: str | Path | None = None, dura
     cfg = RuntimeConfig(
         cell="bench", station="s1", model=Path(model), inference=ort or OrtConfig(),
         source=ReplayConfig(input=Path("unused"), speed=1.0),
-        publish=PublishConfig(scores=scores),  # every window too: the worst case for the loop
+        publish=PublishConfig(scores=scores),
         zenoh=ZenohConfig(listen=["tcp/127.0.0.1:0"]),  # no peer to find: the publishers' cost without the network
     )
     loaded = loop.load_model(cfg)  # a bad model path fails here, before any work
