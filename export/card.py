@@ -93,7 +93,8 @@ def _render_candidate(s: dict) -> str:
         ops = k["cv"].get("extra_sets") and " and 20 synthetic operators doing the demo's task (seeds 200-219)"
         lines += [f"Decoder, {kind} models (stride {k['stride']}, {k['cv']['trials']} settings tried by coordinate "
                   f"ascent on the two folds{ops or ''}, objective Jaccard less 0.5 per second of reaction past the "
-                  "goals; shipped in the metadata):", "", f"`{json.dumps(k['decoder'])}`", ""]
+                  f"goals{' on the folds' if ops else ''}; shipped in the metadata):", "",
+                  f"`{json.dumps(k['decoder'])}`", ""]
     lines += ["## Per class (fold 0 validation, stream int8)", "",
               "| class | category | n | correct | missed | misclassified | false pos. | Jaccard |",
               "|---|---|---|---|---|---|---|---|"]

@@ -43,9 +43,12 @@ def score_decoded(decoded: dict[int, list[DecodedGesture]], truth: dict[int, tup
     return scoring.score(to_submission(decoded), Annotations("truth", dict(truth)), reported_frames(decoded))
 
 
-def objective(rep: scoring.Report, decoded: dict) -> float:
+def objective(rep: scoring.Report, decoded: dict, timed: bool = True) -> float:
     """What decoder tuning maximises: class-mean Jaccard (it already charges misses, mistakes and false alarms),
-    less GOAL_WEIGHT per second of reaction past REACTION_GOALS_MS (the reactions of `decoded`, scored as `rep`)."""
+    less GOAL_WEIGHT per second of reaction past REACTION_GOALS_MS (the reactions of `decoded`, scored as `rep`);
+    Jaccard alone where the set is not `timed`."""
+    if not timed:
+        return rep.jaccard
     r = reaction_ms(rep, decoded)
     over = sum(max(0.0, r[cat][q] - goal) for (cat, q), goal in REACTION_GOALS_MS.items() if r[cat]["n"])
     return rep.jaccard - GOAL_WEIGHT * over / 1000.0
@@ -76,9 +79,12 @@ ROUNDS = 4
 # Reaction counts too, as the operator's goals: a static gesture reported within 400 ms (median) of its start, a
 # dynamic one within 150 ms (median) and 300 ms (p90) of its end. A setting past a goal pays GOAL_WEIGHT Jaccard
 # per second it is over (100 ms over: 0.05), so the search gives up accuracy for speed only past the goals.
+# The goals are charged on the real validation folds, where they were set and are reported; not on the synthetic
+# operators (export.pipeline.operator_set), which join the search for their long non-gesture motion and whose
+# 0.2-0.4 s EXPANDs would otherwise hold every fine gesture to a reaction no real fold asks for.
 REACTION_GOALS_MS = {("static", "p50"): 400.0, ("dynamic", "p50"): 150.0, ("dynamic", "p90"): 300.0}
 GOAL_WEIGHT = 0.5
-SEARCH_VERSION = 5  # part of the cached cross-validation's stamp: a changed search is not served from the cache
+SEARCH_VERSION = 6  # part of the cached cross-validation's stamp: a changed search is not served from the cache
 
 
 def decoder_config(v: dict, stride: int) -> DecoderConfig:
@@ -107,19 +113,24 @@ def reaction_ms(rep: scoring.Report, decoded: dict[int, list[DecodedGesture]], f
             for k, v in out.items()}
 
 
-def tune(prob_sets: list[tuple[dict, dict, np.ndarray]], window: int, stride: int) -> tuple[DecoderConfig, list[dict]]:
+def tune(prob_sets: list[tuple[dict, dict, np.ndarray]], window: int, stride: int,
+         timed: list[bool] | None = None) -> tuple[DecoderConfig, list[dict]]:
     """The decoder settings that maximise the mean objective over several (probs, truth, thresholds) sets (folds)
-    of windows at `stride`, by coordinate ascent over SPACE. Returns the best config and every trial, best first."""
+    of windows at `stride`, by coordinate ascent over SPACE. `timed` says, per set, whether its reactions are charged
+    against the goals (default: every set's). Returns the best config and every trial, best first."""
     cache: dict[tuple, dict] = {}
+    timed = [True] * len(prob_sets) if timed is None else list(timed)
+    if len(timed) != len(prob_sets):
+        raise ValueError(f"timed: {len(timed)} flags for {len(prob_sets)} sets")
 
     def trial(v: dict) -> dict:
         key = tuple(sorted(v.items()))
         if key not in cache:
             cfg = decoder_config(v, stride)
             scores = []
-            for p, truth, thr in prob_sets:
+            for (p, truth, thr), t in zip(prob_sets, timed):
                 decoded = decode_all(p, thr, window, cfg)
-                scores.append(objective(score_decoded(decoded, truth), decoded))
+                scores.append(objective(score_decoded(decoded, truth), decoded, t))
             cache[key] = {"config": cfg.model_dump(), "frames": dict(v), "objective": float(np.mean(scores)),
                           "per_set": scores}
         return cache[key]

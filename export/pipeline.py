@@ -83,14 +83,16 @@ def cross_validate(folds: list[dict], window: int, stride: int = STRIDE, extra_s
     out = {"stride": stride, "published": [scored(f, PUBLISHED) for f in folds], "tuned_on_other_fold": [],
            "extra_sets": len(extra)}
     sets = [(f["probs"], f["truth"], f["alpha"]) for f in folds]
-    best, trials = evaluate.tune(sets + extra, window, stride)
+    # reactions are charged on the real folds only (export.evaluate: REACTION_GOALS_MS)
+    timed = lambda n: [True] * n + [False] * len(extra)  # noqa: E731
+    best, trials = evaluate.tune(sets + extra, window, stride, timed(len(sets)))
     out["decoder"] = best.model_dump()
     out["top_trials"] = trials[:10]
     out["trials"] = len(trials)
     if len(folds) > 1:
         for k, f in enumerate(folds):
             others = [s for j, s in enumerate(sets) if j != k]
-            cfg_k, _ = evaluate.tune(others + extra, window, stride)
+            cfg_k, _ = evaluate.tune(others + extra, window, stride, timed(len(others)))
             out["tuned_on_other_fold"].append(scored(f, cfg_k) | {"decoder": cfg_k.model_dump()})
     return out
 

@@ -2,6 +2,7 @@
 category, and the decoder search at any stride (real decoder, real scorer, probabilities made here)."""
 
 import numpy as np
+import pytest
 
 from edge import vocabulary
 from edge.decoder import DecoderConfig, decode_windows
@@ -77,3 +78,22 @@ def test_a_per_category_onset_shift_moves_only_its_category():
     cfg = DecoderConfig(onset_shift={"static": 25})
     assert cfg.shift_for("static") == 25 and cfg.shift_for("fine") == 0
     assert DecoderConfig(onset_shift=-4).shift_for("coarse") == -4
+
+
+def test_reactions_count_only_on_the_sets_the_goals_are_charged_on():
+    # A TAP that every decoding reports after the goals (seen from 30 frames past its start: 300 ms after its end
+    # at the earliest): a timed set pays for it, an untimed one (the synthetic operators) is scored on Jaccard alone.
+    truth = {1: (Interval(600, 615, "TAP"),)}
+    probs = {1: _probs_for(list(truth[1]), 800, 1, lag=30)}
+    alpha = np.full(len(vocabulary.CLASSES), 0.5, dtype=np.float32)
+    cfg = DecoderConfig(open_windows={"static": 3, "coarse": 3, "fine": 3}, close_windows=5)
+    decoded = evaluate.decode_all(probs, alpha, W, cfg)
+    rep = evaluate.score_decoded(decoded, truth)
+    assert rep.correct == 1 and evaluate.reaction_ms(rep, decoded)["fine"]["p50"] >= 300
+    assert evaluate.objective(rep, decoded, timed=False) == rep.jaccard
+    assert evaluate.objective(rep, decoded) < rep.jaccard - 0.05  # 150 ms past the median goal, 0.5 per second
+    _, timed = evaluate.tune([(probs, truth, alpha)], W, 1)
+    _, untimed = evaluate.tune([(probs, truth, alpha)], W, 1, timed=[False])
+    assert timed[0]["objective"] < untimed[0]["objective"] == 1.0
+    with pytest.raises(ValueError, match="1 flags for 2 sets"):
+        evaluate.tune([(probs, truth, alpha)] * 2, W, 1, timed=[False])
