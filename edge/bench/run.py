@@ -47,11 +47,13 @@ class BenchConfig(Config):
                             "reference product (0: none)")  # fmt: skip
     live_s: float = Field(10.0, ge=0, description="s of the live loop against a paced 120 fps replay, per model "
                           "kind (0: none)")  # fmt: skip
-    e2e_pairs: int = Field(4, ge=0, le=50, description="CROSS/OK pairs performed end to end, per model kind "
-                           "(0: none)")  # fmt: skip
+    e2e_pairs: int = Field(10, ge=0, le=50, description="CROSS/OK pairs performed end to end, per model kind "
+                           "(0: none); 20 events per kind, so the p99 is not one event's")  # fmt: skip
     threads: list[int] = Field(default_factory=lambda: [1, 2], description="ORT intra-op threads per variant")
     torch_threads: list[int] = Field(default_factory=lambda: [1, 2], description="torch eager rows' threads "
                                      "(only where torch imports; [] for none)")
+    torch_calls: int = Field(500, ge=10, description="timed calls per torch eager row (at most `calls`): a 2-thread "
+                             "eager call takes ~10 ms here, and 2000 of them a third of a minute")  # fmt: skip
     matmul_n: int = Field(512, ge=64, le=4096, description="N of the N x N matrix products the limit is rated on")
 
     @classmethod
@@ -142,7 +144,7 @@ def _rows(cfg: BenchConfig, contracts: dict[Path, ModelContract], progress) -> l
     for path, c in contracts.items():
         for threads in cfg.torch_threads if c.quantization == "fp32" else []:
             progress(f"{path.name}: torch eager, {threads} thread(s)")
-            v = Variant(engine="torch", model=path, threads=threads, calls=cfg.calls)
+            v = Variant(engine="torch", model=path, threads=threads, calls=min(cfg.calls, cfg.torch_calls))
             rows.append(_row(v, path, c, measure(v)))
     return rows
 
