@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from edge import vocabulary
+from edge import shrec, vocabulary
 
 FIRST_RELEASE = Path(__file__).with_name("card_first_release.md")  # the default model's card (the first release)
 
@@ -127,5 +127,6 @@ def _training_line(t: dict) -> str:
         return f"Training: {t['epochs']} epochs, augmentation `{json.dumps(t.get('augment'))}`, {rule}"
     return (f"Training, in two stages (export/reproduce.py): {first['epochs']} epochs from scratch, augmentation "
             f"`{json.dumps(first['augment'])}`; then {t['epochs']} epochs from those weights at learning rate "
-            f"{first['lr']:g}, {first['hard_negatives'] * 100:.0f} % of the no-gesture windows from the 2 s around "
-            f"gestures (hard negatives), augmentation `{json.dumps(t.get('augment'))}`; {rule}")
+            f"{first['lr']:g}, {first['hard_negatives'] * 100:.0f} % of the no-gesture windows from the "
+            f"{first['hard_negative_frames'] / shrec.FRAME_RATE_HZ:g} s around gestures (hard negatives), "
+            f"augmentation `{json.dumps(t.get('augment'))}`; {rule}")

@@ -133,7 +133,8 @@ def _first_stage(config: dict) -> dict | None:
         return None
     first = json.loads((Path(config["init"]) / "train.json").read_text())["config"]
     return {"run": config["init"], "epochs": first["epochs"], "augment": first.get("augment"), "lr": config["lr"],
-            "hard_negatives": config.get("hard_negatives"), "extra_data": config.get("extra_data")}
+            "hard_negatives": config.get("hard_negatives"), "hard_negative_frames": config.get("hard_negative_frames"),
+            "extra_data": config.get("extra_data")}
 
 
 def parity(net, exported: dict[str, dict[str, Path]], seqs: list[dataset.Sequence]) -> dict:

@@ -4,7 +4,7 @@ import onnx.numpy_helper
 import torch
 
 from edge import features, vocabulary
-from edge.decoder import decode_windows
+from edge.decoder import DecoderConfig, decode_windows
 from edge.detect import detect_sequence
 from edge.model import OnnxModel
 from export import onnx_export
@@ -86,17 +86,11 @@ def test_a_model_without_or_with_foreign_metadata_is_refused(tiny, tmp_path):
 def test_tiny_weights_are_exported_as_zero(tmp_path):
     """Weights that weight decay left at 1e-30 (dead attention heads) are written as exact zeros: the same
     probabilities, and no subnormal multiply in the graph."""
-    import torch
-
-    from export.model import GestureNet, ModelConfig
-
     torch.manual_seed(0)
     net = GestureNet(ModelConfig(window=12, gcn_channels=(8, 8), d_model=16, heads=4, layers=2, ffn=32)).eval()
     with torch.no_grad():
         net.blocks[1].qkv.weight[:8] = 1e-30  # a dead head's query weights
         net.blocks[1].qkv.bias[:8] = 3e-41  # subnormal
-    from edge.decoder import DecoderConfig
-
     contract = onnx_export.make_contract(net, "tiny-flush", 3, np.zeros(18), np.zeros(18), DecoderConfig(), {})
     path = onnx_export.export_fp32(net, tmp_path / "f.onnx", contract)
     weights = [onnx.numpy_helper.to_array(t) for t in onnx.load(str(path)).graph.initializer

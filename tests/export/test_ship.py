@@ -2,6 +2,7 @@
 where it was built (torch's node stack traces and source paths are stripped by the export itself)."""
 
 import dataclasses
+import json
 from pathlib import Path
 
 import onnx
@@ -38,3 +39,23 @@ def test_ship_writes_stripped_models_and_the_card(tmp_path):
     assert not (out / "gesture.int8.onnx").exists()  # the default stays the first release's
     card = (out / "README.md").read_text()
     assert "| stream | 1 | int8 | 0 |" in card and "| window | 5 | fp32 | 1 |" in card
+
+
+def test_a_fine_tuned_run_is_described_in_two_stages_from_its_own_settings(tmp_path):
+    """The card's training line reads both stages from the runs' configs (export.ship._first_stage), down to the
+    hard negatives' reach: 25 frames is 0.5 s, not the default's 2 s."""
+    from export.card import _training_line
+    from export.ship import _first_stage
+
+    first = tmp_path / "first"
+    first.mkdir()
+    (first / "train.json").write_text(json.dumps({"config": {"epochs": 16, "augment": {"yaw_deg": 35.0}}}))
+    second = {"init": str(first), "epochs": 6, "lr": 3e-4, "hard_negatives": 0.5, "hard_negative_frames": 25,
+              "augment": {"yaw_deg": 40.0}, "extra_data": "synth"}
+    assert _first_stage({"init": ""}) is None
+    line = _training_line({"epochs": 6, "augment": second["augment"], "rule": {"cover": 0.7},
+                           "fine_tuned_from": _first_stage(second)})
+    assert line.startswith("Training, in two stages (export/reproduce.py): 16 epochs from scratch")
+    assert "then 6 epochs from those weights at learning rate 0.0003" in line
+    assert "50 % of the no-gesture windows from the 0.5 s around gestures" in line
+    assert '`{"yaw_deg": 35.0}`' in line and '`{"yaw_deg": 40.0}`' in line
