@@ -5,9 +5,10 @@ Two layers:
 - `decide`: the published rule. The window's argmax class C stands only if P(C) >= threshold(C); otherwise the window
   is "no gesture", and the decision says why.
 - `Decoder`: a causal state machine over decisions. A gesture opens after `open_windows` consecutive windows decide
-  it (per category: a held static shape can afford to wait, a 14-frame EXPAND cannot), is reported at that moment
-  (the onset event), and closes after `close_windows` windows that do not decide it (the offset event). It never
-  looks at a window after the one it is reporting on.
+  it (per category: a held static shape can afford to wait, a 14-frame EXPAND cannot; a class may wait longer or
+  shorter than its category: a GRAB's first windows look like the closing before an EXPAND), is reported at that
+  moment (the onset event), and closes after `close_windows` windows that do not decide it (the offset event). It
+  never looks at a window after the one it is reporting on.
 """
 
 from __future__ import annotations
@@ -25,12 +26,17 @@ from edge.config import Config
 NO = vocabulary.NO_GESTURE_INDEX
 
 
-def _check_categories(v: dict[str, int], lo: int, hi: int, unit: str) -> dict[str, int]:
-    """A per-category setting: gesture categories only, each value in [lo, hi]."""
-    known = {c.value for c in vocabulary.Category} - {"none"}
+CATEGORIES = tuple(sorted({c.value for c in vocabulary.Category} - {"none"}))
+
+
+def _check_categories(v: dict[str, int], lo: int, hi: int, unit: str, classes: bool = False) -> dict[str, int]:
+    """A per-category setting (and per class where `classes`: a gesture's name overrides its category), each value
+    in [lo, hi]."""
+    known = CATEGORIES + (vocabulary.GESTURE_NAMES if classes else ())
     for cat, n in v.items():
         if cat not in known:
-            raise ValueError(f"unknown category {cat!r}; known: {', '.join(sorted(known))}")
+            what = "category or gesture" if classes else "category"
+            raise ValueError(f"unknown {what} {cat!r}; known: {', '.join(known)}")
         if not lo <= n <= hi:
             raise ValueError(f"{cat}: {n} {unit}; {lo} to {hi}")
     return v
@@ -41,14 +47,15 @@ class DecoderConfig(Config):
     smoothing: int = Field(1, ge=1, le=40, description="causal moving average over this many windows' probabilities")
     open_windows: dict[str, int] = Field(
         default_factory=lambda: {"static": 2, "coarse": 1, "fine": 1},
-        description="consecutive deciding windows before a gesture is reported, per category",
+        description="consecutive deciding windows before a gesture is reported, per category; a gesture's own name "
+                    "(\"GRAB\": 20) overrides its category",
     )
     close_windows: int = Field(2, ge=1, le=100, description="windows not deciding the gesture before it closes")
 
     @field_validator("open_windows")
     @classmethod
     def _per_category(cls, v: dict[str, int]) -> dict[str, int]:
-        return _check_categories(v, 1, 100, "windows")
+        return _check_categories(v, 1, 100, "windows", classes=True)
 
     onset_shift: int | dict[str, int] = Field(
         0, description="frames added to the first window's start -> onset (one number, or one per category: a "
@@ -62,6 +69,11 @@ class DecoderConfig(Config):
         if not -200 <= v <= 200:
             raise ValueError(f"onset_shift: {v} frames; -200 to 200")
         return v
+
+    def open_for(self, label: str) -> int:
+        """Consecutive deciding windows before `label` is reported: its own setting, else its category's."""
+        ow = self.open_windows
+        return ow[label] if label in ow else ow.get(vocabulary.category(label).value, 1)
 
     def shift_for(self, category: str) -> int:
         s = self.onset_shift
@@ -139,9 +151,18 @@ class Decoder:
 
     def step(self, probs: np.ndarray, end_frame: int) -> list[DecoderEvent]:
         """Decide the window that ends at `end_frame` (1-based) and return the events it causes."""
+        return self.advance(self.decide_next(probs), end_frame)
+
+    def decide_next(self, probs: np.ndarray) -> Decision:
+        """The next window's decision: its probabilities smoothed with the windows before it, then the published
+        rule. What it decides depends on the thresholds and the smoothing alone, never on the state machine."""
         self._history.append(np.asarray(probs, dtype=np.float32))
         smoothed = self._history[0] if len(self._history) == 1 else np.mean(self._history, axis=0)
         d = self.last_decision = decide(smoothed, self.thresholds)
+        return d
+
+    def advance(self, d: Decision, end_frame: int) -> list[DecoderEvent]:
+        """The state machine: the window ending at `end_frame` decided `d`; the events that causes."""
         events: list[DecoderEvent] = []
         if self._active is not None:
             a = self._active
@@ -168,9 +189,9 @@ class Decoder:
         c = self._candidate
         self._candidate = (d.index, c[1] + 1, c[2]) if c and c[0] == d.index else (d.index, 1, end_frame)
         index, count, first_end = self._candidate
-        cat = vocabulary.category(d.label).value
-        if count < self.cfg.open_windows.get(cat, 1):
+        if count < self.cfg.open_for(d.label):
             return []
+        cat = vocabulary.category(d.label).value
         onset = max(1, first_end - self.window + 1 + self.cfg.shift_for(cat))
         self._active = _Active(d.label, index, onset, end_frame, d.score, d.threshold)
         self._candidate = None
@@ -208,9 +229,22 @@ def pair_events(events: list[DecoderEvent]) -> list[DecodedGesture]:
 def decode_windows(probs: np.ndarray, ends: np.ndarray, thresholds: np.ndarray, window: int,
                    cfg: DecoderConfig | None = None) -> list[DecodedGesture]:
     """Decode a whole sequence's window probabilities (in order) with the streaming decoder."""
+    return decode_decisions(decide_windows(probs, thresholds, cfg), ends, thresholds, window, cfg)
+
+
+def decide_windows(probs: np.ndarray, thresholds: np.ndarray, cfg: DecoderConfig | None = None) -> list[Decision]:
+    """Every window's decision, in order (`Decoder.decide_next`): the part of decoding that only the thresholds and
+    the smoothing change, so a search over the other settings computes it once (export.evaluate.tune)."""
+    dec = Decoder(thresholds, 1, cfg)
+    return [dec.decide_next(p) for p in probs]
+
+
+def decode_decisions(decisions: list[Decision], ends: np.ndarray, thresholds: np.ndarray, window: int,
+                     cfg: DecoderConfig | None = None) -> list[DecodedGesture]:
+    """Decode a whole sequence from its windows' decisions (`decide_windows` with the same thresholds and cfg)."""
     dec = Decoder(thresholds, window, cfg)
     events: list[DecoderEvent] = []
-    for p, e in zip(probs, ends):
-        events.extend(dec.step(p, int(e)))
+    for d, e in zip(decisions, ends):
+        events.extend(dec.advance(d, int(e)))
     events.extend(dec.finish())
     return pair_events(events)

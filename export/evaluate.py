@@ -8,7 +8,7 @@ import logging
 import numpy as np
 
 from edge import scoring, vocabulary
-from edge.decoder import DecodedGesture, DecoderConfig, decode_windows
+from edge.decoder import DecodedGesture, DecoderConfig, decide_windows, decode_decisions, decode_windows
 from edge.shrec import Annotations, Interval
 
 log = logging.getLogger(__name__)
@@ -54,8 +54,18 @@ def objective(rep: scoring.Report, decoded: dict, timed: bool = True) -> float:
     return rep.jaccard - GOAL_WEIGHT * over / 1000.0
 
 
-def decode_all(probs: dict, thresholds: np.ndarray, window: int, cfg: DecoderConfig) -> dict:
-    return {sid: decode_windows(p, e, thresholds, window, cfg) for sid, (p, e) in probs.items()}
+def decode_all(probs: dict, thresholds: np.ndarray, window: int, cfg: DecoderConfig,
+               decisions: dict | None = None) -> dict:
+    """Every sequence decoded; from `decisions` (decide_all's, for the same thresholds, scale and smoothing) when
+    given, which only runs the state machine."""
+    if decisions is None:
+        return {sid: decode_windows(p, e, thresholds, window, cfg) for sid, (p, e) in probs.items()}
+    return {sid: decode_decisions(decisions[sid], e, thresholds, window, cfg) for sid, (_, e) in probs.items()}
+
+
+def decide_all(probs: dict, thresholds: np.ndarray, cfg: DecoderConfig) -> dict:
+    """Every sequence's window decisions (edge.decoder.decide_windows)."""
+    return {sid: decide_windows(p, thresholds, cfg) for sid, (p, _) in probs.items()}
 
 
 # The decoder's search space, in frames (a window count is frames / stride, at least 1), so the same space serves
@@ -72,9 +82,12 @@ SPACE = {
     "shift.coarse": [-10, 0, 10, 20],
     "shift.fine": [-10, 0, 10, 20],
     "offset_shift": [-30, -15, -5, 0, 10],  # negative: extend past the last deciding window
+    # one gesture's own open count, where its category's does not suit it (0: its category's)
+    **{f"open.{g}": [0, 10, 15, 20, 25, 30] for g in vocabulary.GESTURE_NAMES},
 }
 START = {"threshold_scale": 0.9, "smoothing": 10, "open.static": 10, "open.coarse": 10, "open.fine": 10,
-         "close": 15, "shift.static": 0, "shift.coarse": 0, "shift.fine": 0, "offset_shift": 0}
+         "close": 15, "shift.static": 0, "shift.coarse": 0, "shift.fine": 0, "offset_shift": 0,
+         **{f"open.{g}": 0 for g in vocabulary.GESTURE_NAMES}}
 ROUNDS = 4
 # Reaction counts too, as the operator's goals: a static gesture reported within 400 ms (median) of its start, a
 # dynamic one within 150 ms (median) and 300 ms (p90) of its end. A setting past a goal pays GOAL_WEIGHT Jaccard
@@ -84,14 +97,15 @@ ROUNDS = 4
 # 0.2-0.4 s EXPANDs would otherwise hold every fine gesture to a reaction no real fold asks for.
 REACTION_GOALS_MS = {("static", "p50"): 400.0, ("dynamic", "p50"): 150.0, ("dynamic", "p90"): 300.0}
 GOAL_WEIGHT = 0.5
-SEARCH_VERSION = 6  # part of the cached cross-validation's stamp: a changed search is not served from the cache
+SEARCH_VERSION = 7  # part of the cached cross-validation's stamp: a changed search is not served from the cache
 
 
 def decoder_config(v: dict, stride: int) -> DecoderConfig:
     n = lambda frames: max(1, int(round(frames / stride)))  # noqa: E731
     cats = ("static", "coarse", "fine")
+    own = {g: n(v[f"open.{g}"]) for g in vocabulary.GESTURE_NAMES if v.get(f"open.{g}")}
     return DecoderConfig(threshold_scale=v["threshold_scale"], smoothing=n(v["smoothing"]), close_windows=n(v["close"]),
-                         open_windows={c: n(v[f"open.{c}"]) for c in cats},
+                         open_windows={c: n(v[f"open.{c}"]) for c in cats} | own,
                          onset_shift={c: v[f"shift.{c}"] for c in cats}, offset_shift=v["offset_shift"])
 
 
@@ -119,6 +133,7 @@ def tune(prob_sets: list[tuple[dict, dict, np.ndarray]], window: int, stride: in
     of windows at `stride`, by coordinate ascent over SPACE. `timed` says, per set, whether its reactions are charged
     against the goals (default: every set's). Returns the best config and every trial, best first."""
     cache: dict[tuple, dict] = {}
+    decisions: dict[tuple, dict] = {}  # (set, scale, smoothing) -> its decisions: most trials change neither
     timed = [True] * len(prob_sets) if timed is None else list(timed)
     if len(timed) != len(prob_sets):
         raise ValueError(f"timed: {len(timed)} flags for {len(prob_sets)} sets")
@@ -128,8 +143,13 @@ def tune(prob_sets: list[tuple[dict, dict, np.ndarray]], window: int, stride: in
         if key not in cache:
             cfg = decoder_config(v, stride)
             scores = []
-            for (p, truth, thr), t in zip(prob_sets, timed):
-                decoded = decode_all(p, thr, window, cfg)
+            for k, ((p, truth, thr), t) in enumerate(zip(prob_sets, timed)):
+                dk = (k, cfg.threshold_scale, cfg.smoothing)
+                if dk not in decisions:
+                    if len(decisions) >= 8 * len(prob_sets):  # a sweep of scale or smoothing is over: keep memory flat
+                        del decisions[next(iter(decisions))]
+                    decisions[dk] = decide_all(p, thr, cfg)
+                decoded = decode_all(p, thr, window, cfg, decisions[dk])
                 scores.append(objective(score_decoded(decoded, truth), decoded, t))
             cache[key] = {"config": cfg.model_dump(), "frames": dict(v), "objective": float(np.mean(scores)),
                           "per_set": scores}

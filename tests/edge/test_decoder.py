@@ -1,4 +1,6 @@
 import numpy as np
+import pytest
+from pydantic import ValidationError
 
 from edge import vocabulary as v
 from edge.decoder import Decoder, DecoderConfig, decide, decode_windows, pair_events
@@ -61,3 +63,24 @@ def test_reset_closes_an_open_gesture():
     closed = dec.reset()
     assert closed[0].kind == "offset" and closed[0].end_frame == 40
     assert dec.finish() == []
+
+
+def test_a_gesture_s_own_open_count_overrides_its_category_s():
+    GRAB = v.class_index("GRAB")
+    cfg = DecoderConfig(open_windows={"static": 2, "coarse": 1, "fine": 1, "GRAB": 3})
+    assert (cfg.open_for("GRAB"), cfg.open_for("TAP"), cfg.open_for("ONE")) == (3, 1, 2)
+    dec = Decoder(THR, 40, cfg)
+    assert dec.step(onehot(GRAB), 40) == [] and dec.step(onehot(GRAB), 45) == []  # fine would have opened at once
+    (on,) = dec.step(onehot(GRAB), 50)
+    assert (on.kind, on.label, on.reported_frame, on.onset_frame) == ("onset", "GRAB", 50, 1)
+    other = Decoder(THR, 40, cfg)
+    assert other.step(onehot(TAP), 40)[0].label == "TAP"  # another fine gesture keeps its category's count
+
+
+def test_open_counts_name_categories_or_gestures_and_nothing_else():
+    with pytest.raises(ValidationError, match="unknown category or gesture 'GRABB'"):
+        DecoderConfig(open_windows={"fine": 1, "GRABB": 3})
+    with pytest.raises(ValidationError, match="GRAB: 0 windows; 1 to 100"):
+        DecoderConfig(open_windows={"GRAB": 0})
+    with pytest.raises(ValidationError, match="unknown category 'GRAB'"):  # shifts are per category only
+        DecoderConfig(onset_shift={"GRAB": 3})

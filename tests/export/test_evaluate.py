@@ -69,7 +69,8 @@ def test_the_search_finds_settings_that_score_at_every_stride():
         rep = evaluate.score_decoded(decoded, truth)
         assert rep.correct == 3 and rep.false_positives == 0
         assert trials[0]["objective"] >= max(t["objective"] for t in trials)
-        assert len(trials) < 200  # coordinate ascent, not the product of the space (~100k settings)
+        # coordinate ascent: at most every value of every setting once a round, not the product of the space
+        assert len(trials) <= evaluate.ROUNDS * sum(len(v) for v in evaluate.SPACE.values())
         # window counts follow the stride: the same frames of smoothing are 5x fewer windows at stride 5
         assert best.smoothing == max(1, round(trials[0]["frames"]["smoothing"] / stride))
 
@@ -97,3 +98,38 @@ def test_reactions_count_only_on_the_sets_the_goals_are_charged_on():
     assert timed[0]["objective"] < untimed[0]["objective"] == 1.0
     with pytest.raises(ValueError, match="1 flags for 2 sets"):
         evaluate.tune([(probs, truth, alpha)] * 2, W, 1, timed=[False])
+
+
+def test_the_search_gives_one_gesture_its_own_open_count_where_its_category_s_cannot_serve_both():
+    # A TAP seen for 8 windows needs fine gestures to open within 8; the 12 windows of GRAB before the EXPAND (the
+    # hand closing first) would then open a false GRAB and hold the EXPAND off. Only GRAB's own count serves both.
+    truth = {1: (Interval(300, 310, "TAP"), Interval(600, 620, "EXPAND"))}
+    p, ends = _probs_for(list(truth[1]), 900, 1)
+    tap = (ends >= 306) & (ends < 314)
+    p[(ends >= 306) & ~tap & (ends <= 316)] = p[0]  # the TAP is seen for 8 windows only
+    blip = (ends >= 594) & (ends < 606)
+    p[blip] = 0.01
+    p[blip, vocabulary.class_index("GRAB")] = 0.9
+    p = p / p.sum(1, keepdims=True)
+    probs = {1: (p, ends)}
+    alpha = np.full(len(vocabulary.CLASSES), 0.5, dtype=np.float32)
+    best, _ = evaluate.tune([(probs, truth, alpha)], W, 1, timed=[False])
+    rep = evaluate.score_decoded(evaluate.decode_all(probs, alpha, W, best), truth)
+    assert rep.correct == 2 and rep.false_positives == rep.misclassified == 0
+    assert "GRAB" in best.open_windows and best.open_for("GRAB") > best.open_for("TAP")
+    fine_only = DecoderConfig(**best.model_dump() | {"open_windows": {
+        k: n for k, n in best.open_windows.items() if k != "GRAB"}})
+    worse = evaluate.score_decoded(evaluate.decode_all(probs, alpha, W, fine_only), truth)
+    assert worse.misclassified + worse.false_positives == 1 and worse.jaccard < rep.jaccard  # the GRAB it reports
+
+
+def test_decoding_from_cached_decisions_is_decoding_from_probabilities():
+    rng = np.random.default_rng(3)
+    probs = {k: (rng.dirichlet(np.full(len(vocabulary.CLASSES), 0.3), size=300).astype(np.float32),
+                 np.arange(W, W + 300)) for k in range(4)}
+    alpha = np.full(len(vocabulary.CLASSES), 0.3, dtype=np.float32)
+    for cfg in (DecoderConfig(), DecoderConfig(smoothing=3, open_windows={"static": 2, "coarse": 1, "fine": 2,
+                                                                          "TAP": 4}, close_windows=3)):
+        direct = evaluate.decode_all(probs, alpha, W, cfg)
+        assert any(direct.values())
+        assert evaluate.decode_all(probs, alpha, W, cfg, evaluate.decide_all(probs, alpha, cfg)) == direct
