@@ -161,9 +161,6 @@ class Loop:
         self.counters["samples"] += 1
         self._arrival_s = sample.arrival_s
         self.station.health.frame(sample.has_hand)  # the heartbeat stops if we get stuck inside this frame
-        if self.cfg.publish.hand and sample.time_us >= self._hand_due_us:
-            with self.timer.section("hand"):
-                self._publish_hand(sample)
         with self.timer.section("resample"):
             items = self.resampler.push(sample)
         for item in items:
@@ -172,6 +169,11 @@ class Loop:
             else:
                 self._frame(item)
         self.timer.add("lag", max(0.0, time.monotonic() - sample.arrival_s))
+        # the display's hand after the gestures: a gesture this frame completed never waits for a hand frame's
+        # serialisation (a display at 25 Hz does not notice the millisecond)
+        if self.cfg.publish.hand and sample.time_us >= self._hand_due_us:
+            with self.timer.section("hand"):
+                self._publish_hand(sample)
         if time.monotonic() - self._status_at >= self.cfg.publish.status_every_s:
             self.refresh_status()
         self.station.health.done()
@@ -185,12 +187,12 @@ class Loop:
         self.mirrored = frame.mirrored
         windows = self.recognizer.windows
         events = self.recognizer.push(frame.joints, frame.index + 1)  # the recognizer counts frames from 1
+        self._emit(events, frame)  # first: a gesture never waits for the window's scores to be serialised
         if self.recognizer.windows != windows:
             self.counters["windows"] += 1
             if self.cfg.publish.scores:
                 with self.timer.section("publish"):
                     self.station.publish_scores(self._scores(frame))
-        self._emit(events, frame)
 
     def _publish_hand(self, sample: Sample) -> None:
         """The sensor's frame as it came (before resampling: what the sensor sees), at most hand_rate_hz of sensor

@@ -9,7 +9,10 @@ import zenoh
 
 from edge import bus, wire
 from edge.runtime.config import load_config
-from edge.runtime.loop import run
+from edge.demo.performance import write_labels
+from edge.runtime.loop import Loop, load_model, run
+from edge.runtime.publish import StationBus
+from edge.runtime.source import open_source
 from tests.edge.netutil import endpoint, wait_until as _wait_until
 
 
@@ -77,3 +80,30 @@ def test_heartbeats_flow_at_their_rate_and_stop_when_the_loop_is_stuck():
             assert not wait_until(lambda: len(beats) > n + 1, 0.5)  # silent: the controller's deadman will hold
             station.health.done()
             assert wait_until(lambda: len(beats) > n + 3)
+
+
+def test_a_gesture_goes_out_before_the_window_s_scores_and_the_display_s_hand(tmp_path):
+    # the shipped model on a synthetic operator it recognises (CROSS, then OK), scores and hand frames on: within
+    # the sensor frame that completes a gesture, the gesture is published first, so it never waits for the others
+    perf = write_labels(["CROSS", "OK"], 1.0, 2, tmp_path / "perf.jsonl")
+    cfg = load_config(None, {"cell": "c1", "station": "s1", "publish.scores": True, "publish.hand": True,
+                             "source.type": "replay", "source.speed": 0, "source.input": str(perf.path),
+                             "zenoh.listen": [endpoint()]})
+    model = load_model(cfg)
+    calls: list[str] = []
+    with open_source(cfg.source) as source, StationBus(cfg.zenoh, cfg.cell, cfg.station, cfg.publish) as station:
+        for name in ("publish_gesture", "publish_scores", "publish_hand"):
+            real = getattr(station, name)
+            setattr(station, name, lambda msg, real=real, name=name: (calls.append(name), real(msg))[1])
+        loop = Loop(cfg, model, source, station)
+        per_frame = []
+        for sample in source.samples():
+            calls.clear()
+            loop.step(sample)
+            per_frame.append(list(calls))
+    with_gesture = [c for c in per_frame if "publish_gesture" in c]
+    assert [e.label for e in loop.events] == ["CROSS", "OK"] and len(with_gesture) == 2
+    assert any(len(c) == 3 for c in with_gesture)  # a frame that published all three, in the order asked for
+    assert all(c[0] == "publish_gesture" for c in with_gesture)
+    assert sum("publish_scores" in c for c in per_frame) == loop.counters["windows"] > 0
+    assert sum("publish_hand" in c for c in per_frame) > 0
