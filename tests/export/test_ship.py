@@ -9,7 +9,8 @@ import onnx
 
 from edge.model import OnnxModel
 from edge.synth.dataset import write_dataset
-from export.ship import ship
+from export.card import _training_line
+from export.ship import _first_stage, ship
 from export.train import train
 
 from .test_shipped_models import ABSOLUTE
@@ -44,9 +45,6 @@ def test_ship_writes_stripped_models_and_the_card(tmp_path):
 def test_a_fine_tuned_run_is_described_in_two_stages_from_its_own_settings(tmp_path):
     """The card's training line reads both stages from the runs' configs (export.ship._first_stage), down to the
     hard negatives' reach: 25 frames is 0.5 s, not the default's 2 s."""
-    from export.card import _training_line
-    from export.ship import _first_stage
-
     first = tmp_path / "first"
     first.mkdir()
     (first / "train.json").write_text(json.dumps({"config": {"epochs": 16, "augment": {"yaw_deg": 35.0}}}))
