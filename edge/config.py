@@ -117,19 +117,81 @@ def load(cls: type[C], path: str | Path | None = None, overrides: dict[str, Any]
     try:
         return cls.model_validate(data)
     except ValidationError as e:
-        raise config_error(e, path, section) from None
+        raise config_error(e, path, section, cls) from None
 
 
-def config_error(e: ValidationError, path: str | Path | None, section: str | None = None) -> InputError:
-    """The first validation error as one line. From a file: `file: section.field: message`. From flags alone (no
-    file), the field is named as its flag, by the CLI's rule that a flag is its field's name in kebab case:
-    `--cell is required`, `--speed: Input should be greater than 0`."""
-    err = e.errors()[0]
+def config_error(e: ValidationError, path: str | Path | None, section: str | None = None,
+                 cls: type[BaseModel] | None = None) -> InputError:
+    """The most telling validation error as one line. An unknown key goes first, since it usually explains the
+    "missing" one beside it (`statoin = "s1"`): `file: unknown key 'statoin' in [runtime], did you mean 'station'?`.
+    Otherwise from a file: `file: section.field: message`. From flags alone (no file), the field is named as its
+    flag, by the CLI's rule that a flag is its field's name in kebab case: `--cell is required`,
+    `--speed: Input should be greater than 0`."""
+    errors = e.errors()
+    err = next((x for x in errors if x["type"] == "extra_forbidden"), errors[0])
     loc = [str(p) for p in err["loc"]]
+    if err["type"] == "extra_forbidden":
+        return _unknown_key(err["loc"], path, section, cls)
+    if err["type"] in ("union_tag_not_found", "union_tag_invalid"):
+        names, models = _walk(cls, loc)
+        table = ".".join(([section] if section else []) + names)
+        tags = ", ".join(f"'{t}'" for t in (_tag_of(m) for m in models) if t)
+        given = err.get("ctx", {}).get("tag")
+        what = f"type '{given}' is not one of {tags}" if given is not None else f"needs a type: one of {tags}"
+        return InputError(path if path is not None else "config", f"[{table}] {what}")
     if path is None:
         names = [str(p) for p in err["loc"] if not isinstance(p, int)]
         flag = "--" + names[-1].replace("_", "-") if names else "a flag"
         return InputError(flag, "is required" if err["type"] == "missing" else err["msg"], sep=" " if
                           err["type"] == "missing" else ": ")
-    where = ".".join(loc) or "config"
+    where = ".".join(_walk(cls, loc)[0]) or "config"
     return InputError(path, err["msg"], field=f"{section}.{where}" if section else where)
+
+
+def _unknown_key(loc: tuple, path: str | Path | None, section: str | None, cls: type[BaseModel] | None) -> InputError:
+    """`unknown key 'statoin' in [runtime], did you mean 'station'?`: the table as the file spells it, and the
+    nearest known key of that table when one is close."""
+    import difflib
+
+    *parents, key = [str(p) for p in loc]
+    known = _known_keys(cls, parents) if cls is not None else []
+    table = ".".join(p for p in ([section] if section else []) + _table_path(cls, parents))
+    hint = difflib.get_close_matches(key, known, n=1, cutoff=0.6)
+    message = f"unknown key '{key}' in [{table}]" if table else f"unknown key '{key}'"
+    if hint:
+        message += f", did you mean '{hint[0]}'?"
+    return InputError(path if path is not None else "config", message)
+
+
+def _walk(cls: type[BaseModel] | None, parents: list[str]) -> tuple[list[str], list[type[BaseModel]]]:
+    """(the table names as the file writes them, the models the last table may be) along `parents` of a pydantic
+    error location. A discriminated union's member appears in a location as its tag (`source.replay.speeed`),
+    which the file does not spell: it only narrows the models."""
+    names: list[str] = []
+    models = [cls] if cls is not None else []
+    for part in parents:
+        holders = [m for m in models if part in m.model_fields]
+        if holders:
+            names.append(part)
+            kinds = _kinds(holders[0].model_fields[part].annotation)
+            models = [k for k in kinds if isinstance(k, type) and issubclass(k, BaseModel)]
+        elif any(_tag_of(m) == part for m in models):
+            models = [m for m in models if _tag_of(m) == part]
+        else:  # a list's index, or a table no model describes
+            names.append(part)
+    return names, models
+
+
+def _tag_of(model: type[BaseModel]) -> str | None:
+    field = model.model_fields.get("type")
+    args = typing.get_args(field.annotation) if field is not None else ()
+    return str(args[0]) if args else None
+
+
+def _table_path(cls: type[BaseModel] | None, parents: list[str]) -> list[str]:
+    return _walk(cls, parents)[0]
+
+
+def _known_keys(cls: type[BaseModel], parents: list[str]) -> list[str]:
+    models = _walk(cls, parents)[1]
+    return list(models[0].model_fields) if len(models) == 1 else []

@@ -86,7 +86,7 @@ def _validate(cls: type[C], data: dict[str, Any], path: str | Path | None) -> C:
     try:
         return cls.model_validate(data)
     except ValidationError as e:
-        raise config_error(e, path, SECTION) from None
+        raise config_error(e, path, SECTION, cls) from None
 
 
 def source_flags(source: str | None, input: Path | None, speed: float | None, hand: str | None,

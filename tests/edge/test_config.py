@@ -27,8 +27,9 @@ def test_toml_then_flag_overrides(tmp_path):
     "text, match",
     [
         ("rate_hz = -1\n", r"c\.toml: rate_hz: Input should be greater than 0"),
-        ("rat_hz = 1\n", r"c\.toml: rat_hz: Extra inputs are not permitted"),
-        ("[zenoh]\nmod = 'x'\n", r"c\.toml: zenoh\.mod: Extra inputs"),
+        ("rat_hz = 1\n", r"c\.toml: unknown key 'rat_hz', did you mean 'rate_hz'\?$"),
+        ("[zenoh]\nmod = 'x'\n", r"c\.toml: unknown key 'mod' in \[zenoh\], did you mean 'mode'\?$"),
+        ("[zenoh]\nxyzzy = 'x'\n", r"c\.toml: unknown key 'xyzzy' in \[zenoh\]$"),
         ("rate_hz = = 1\n", r"c\.toml: not valid TOML"),
     ],
 )
