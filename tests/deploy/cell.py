@@ -13,7 +13,9 @@ from pathlib import Path
 
 import zenoh
 
-from edge import acl, bus
+from edge import acl, bus, wire
+from edge.demo.processes import Children, wait_for_port
+from tests.edge.netutil import free_port
 
 ROUTER_FILE = Path(__file__).resolve().parents[2] / "deploy" / "zenoh" / "router.json5"
 SHIPPED = acl.CellSpec(cell="cell1", stations=["s1", "s2"], cobots=["arm1"])  # what the shipped file describes
@@ -54,3 +56,36 @@ def refusals(router_log: Path) -> set[tuple[str, str, str]]:
     text = re.sub(r"\x1b\[[0-9;]*m", "", router_log.read_text(errors="replace"))
     found = re.findall(r"Username\(([^)]+)\).*? is unauthorized to (.+?) \((?:ingress|egress)\) on (\S+)", text)
     return {(user, what, key) for user, what, key in found}
+
+
+class Cell:
+    """Router, controller and (optionally) an edge runtime as real processes; a monitor session that watches."""
+
+    def __init__(self, tmp: Path, kids: Children):
+        self.tmp, self.kids = tmp, kids
+        self.port = free_port()
+        self.ep = f"tcp/127.0.0.1:{self.port}"
+        self.router = kids.start("router", ["router", "--listen", self.ep, "--zenoh-config",
+                                            str(write_router(tmp, self.ep)), "--log-access"])
+        wait_for_port(self.port, self.router, kids, 30)
+        self.actions = tmp / "actions.jsonl"
+
+    def controller(self):
+        return self.kids.start("controller", ["controller", "--cell", CELL, "--cobot", COBOT, "--zenoh-config",
+                                              str(write_client(self.tmp, self.ep, "controller")),
+                                              "--action-log", str(self.actions)])
+
+    def edge(self, recording: Path):
+        return self.kids.start("edge", ["run", "--source", "replay", "--input", str(recording), "--speed", "0",
+                                        "--cell", CELL, "--station", "s1", "--wait-for-subscriber", "60",
+                                        "--zenoh-config", str(write_client(self.tmp, self.ep, "edge-s1"))],
+                               may_exit=True)
+
+    def controller_status(self, monitor) -> dict | None:
+        replies = bus.query_json(monitor, wire.cobot_key(CELL, COBOT, "status"), timeout_s=1.0)
+        return replies[0] if replies else None
+
+    def logged(self, kind: str) -> list[dict]:
+        if not self.actions.exists():
+            return []
+        return [r for r in map(json.loads, self.actions.read_text().splitlines()) if r["kind"] == kind]

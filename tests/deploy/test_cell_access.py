@@ -14,47 +14,14 @@ import pytest
 from edge import acl, bus, wire
 from edge.demo import performance
 from edge.demo.config import ScriptConfig
-from edge.demo.processes import Children, wait_for_port
-from tests.edge.netutil import free_port, wait_until
+from edge.demo.processes import Children
+from tests.edge.netutil import wait_until
 
-from .cell import CELL, COBOT, PASSWORDS, SHIPPED, ROUTER_FILE, client, refusals, write_client, write_router
+from .cell import CELL, COBOT, PASSWORDS, SHIPPED, ROUTER_FILE, Cell, client, refusals
 
 
 def test_the_shipped_router_config_is_what_the_generator_writes():
     assert ROUTER_FILE.read_text() == acl.render(SHIPPED)
-
-
-class Cell:
-    """Router, controller and (optionally) an edge runtime as real processes; a monitor session that watches."""
-
-    def __init__(self, tmp: Path, kids: Children):
-        self.tmp, self.kids = tmp, kids
-        self.port = free_port()
-        self.ep = f"tcp/127.0.0.1:{self.port}"
-        self.router = kids.start("router", ["router", "--listen", self.ep, "--zenoh-config",
-                                            str(write_router(tmp, self.ep)), "--log-access"])
-        wait_for_port(self.port, self.router, kids, 30)
-        self.actions = tmp / "actions.jsonl"
-
-    def controller(self):
-        return self.kids.start("controller", ["controller", "--cell", CELL, "--cobot", COBOT, "--zenoh-config",
-                                              str(write_client(self.tmp, self.ep, "controller")),
-                                              "--action-log", str(self.actions)])
-
-    def edge(self, recording: Path):
-        return self.kids.start("edge", ["run", "--source", "replay", "--input", str(recording), "--speed", "0",
-                                        "--cell", CELL, "--station", "s1", "--wait-for-subscriber", "60",
-                                        "--zenoh-config", str(write_client(self.tmp, self.ep, "edge-s1"))],
-                               may_exit=True)
-
-    def controller_status(self, monitor) -> dict | None:
-        replies = bus.query_json(monitor, wire.cobot_key(CELL, COBOT, "status"), timeout_s=1.0)
-        return replies[0] if replies else None
-
-    def logged(self, kind: str) -> list[dict]:
-        if not self.actions.exists():
-            return []
-        return [r for r in map(json.loads, self.actions.read_text().splitlines()) if r["kind"] == kind]
 
 
 @pytest.fixture(scope="module")
