@@ -5,6 +5,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Optional
 
@@ -128,7 +129,8 @@ def drill_status(
 
 @app.command()
 def router(
-    listen: list[str] = typer.Option(["tcp/127.0.0.1:7447"], "--listen", "-l", help="endpoint(s) to listen on"),
+    listen: Optional[list[str]] = typer.Option(None, "--listen", "-l", help="endpoint(s) to listen on, added to a "
+                                               "config file's (default without a file: tcp/127.0.0.1:7447)"),
     zenoh_config: Optional[Path] = _ZENOH_CONFIG,
     zenoh_cfg: Optional[list[str]] = _ZENOH_CFG,
     duration: Optional[float] = typer.Option(None, "--duration", help="s to serve (default: until Ctrl-C)"),
@@ -136,6 +138,7 @@ def router(
                                     "role and message kind once), refusals as 'is unauthorized to ...'"),
 ) -> None:
     """Run a Zenoh router in this process (for demos and tests; on a plant, zenohd with deploy/zenoh/router.json5).
+    A config file is served as written: --listen adds endpoints to the file's, never replaces them.
 
     Example: gesturelink router --listen tcp/127.0.0.1:7447
     """
@@ -143,9 +146,54 @@ def router(
 
     from edge import bus
 
+    endpoints = _router_endpoints(zenoh_config, listen or [])
     if log_access:  # zenoh's own log, on stderr; RUST_LOG, when set, takes precedence
         zenoh.init_log_from_env_or("zenoh::net::routing::interceptor::access_control=trace")
     _interrupt_on_stop()
-    bus.serve_router(bus.ZenohConfig(mode="router", listen=listen, config_file=zenoh_config, cfg=zenoh_cfg or []),
+    bus.serve_router(bus.ZenohConfig(mode="router", listen=endpoints, config_file=zenoh_config, cfg=zenoh_cfg or []),
                      duration_s=duration)
 
+
+DEFAULT_ROUTER_LISTEN = "tcp/127.0.0.1:7447"
+SECURE = ("tls/", "quic/")  # the link schemes that carry the config's certificates
+
+
+def _router_endpoints(config_file: Optional[Path], flags: list[str]) -> list[str]:
+    """Where the router listens: the file's endpoints plus the flags' (the default only with neither). A TLS config
+    with a plain endpoint added is refused: its certificates would not protect that link. Plain endpoints on a
+    network address are said loudly: anyone on that network can join the bus."""
+    import logging
+
+    from edge import bus
+    from edge.errors import GesturelinkError
+
+    listed, tls = [], False
+    if config_file is not None:
+        conf = bus.zenoh_config(bus.ZenohConfig(mode="router", config_file=config_file))
+        listed = json.loads(conf.get_json("listen/endpoints") or "[]")
+        listed = listed if isinstance(listed, list) else listed.get("router", [])  # the per-mode form
+        tls = bool(json.loads(conf.get_json("transport/link/tls/listen_certificate") or "null")) or \
+            any(e.startswith(SECURE) for e in listed)
+    plain = [e for e in flags if not e.startswith(SECURE)]
+    if tls and plain:
+        raise GesturelinkError(f"{config_file}: configures TLS, but --listen {plain[0]} is plain TCP: its links would "
+                               f"skip the certificates (listen on tls/... instead)")
+    endpoints = list(dict.fromkeys(listed + flags)) or [DEFAULT_ROUTER_LISTEN]
+    exposed = [e for e in endpoints if not _loopback(e)]
+    if exposed and not any(e.startswith(SECURE) for e in endpoints):
+        logging.getLogger(__name__).warning(
+            "router: NO TLS endpoint, and %s is on the network: any host there can join the bus unencrypted and "
+            "unauthenticated (deploy/zenoh/router.json5 is mutual TLS)", ", ".join(exposed))
+    return endpoints
+
+
+def _loopback(endpoint: str) -> bool:
+    import ipaddress
+
+    host = endpoint.split("/", 1)[-1].rsplit(":", 1)[0].strip("[]").split("#")[0]
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False  # a name: it may resolve to anything

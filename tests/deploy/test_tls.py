@@ -58,8 +58,7 @@ def test_runtime_and_controller_through_the_mtls_router(tmp_path, recording):
     at = f"tls/localhost:{port}"  # the name in the router's certificate
     actions = tmp_path / "actions.jsonl"
     with Children(tmp_path / "logs") as kids:
-        router = kids.start("router", ["router", "-l", f"tls/127.0.0.1:{port}", "-c",
-                                       str(write_router(etc, at))])
+        router = kids.start("router", ["router", "-c", str(write_router(etc, f"tls/127.0.0.1:{port}"))])
         wait_for_port(port, router, kids, 30)
         ctrl = kids.start("controller", ["controller", "--cell", CELL, "--cobot", COBOT, "-c",
                                          str(write_client(etc, at, "controller")), "--action-log", str(actions)])
