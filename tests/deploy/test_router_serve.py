@@ -12,12 +12,11 @@ import subprocess
 import sys
 from pathlib import Path
 
-from edge import bus
 from edge.demo.processes import Children, wait_for_port
 from tests.edge.netutil import free_port
 
 from .cell import write_router as write_tcp_router
-from .tls import make_pki, write_client, write_router
+from .tls import make_pki, opens, write_client, write_router
 
 
 def listening_ports(pid: int) -> set[int]:
@@ -39,15 +38,6 @@ def listening_ports(pid: int) -> set[int]:
     return ports
 
 
-def _opens(config: Path) -> bool:
-    try:
-        bus.open_session(bus.ZenohConfig(config_file=config)).close()
-        return True
-    except Exception as e:
-        assert "cannot open Zenoh session" in str(e)
-        return False
-
-
 def test_router_c_listens_only_where_the_shipped_tls_file_says(tmp_path):
     etc = tmp_path / "etc"
     make_pki(etc, router_names=("localhost",))
@@ -57,12 +47,12 @@ def test_router_c_listens_only_where_the_shipped_tls_file_says(tmp_path):
         router = kids.start("router", ["router", "-c", str(conf)])
         wait_for_port(port, router, kids, 30)
         assert listening_ports(router.proc.pid) == {port}  # not the old default tcp/127.0.0.1:7447
-        assert _opens(write_client(etc, f"tls/localhost:{port}", "monitor"))
+        assert opens(write_client(etc, f"tls/localhost:{port}", "monitor"))
         plain = tmp_path / "plain.json5"
         plain.write_text(json.dumps({"mode": "client", "connect": {"endpoints": [f"tcp/127.0.0.1:{port}"],
                                                                     "timeout_ms": 2000},
                                      "scouting": {"multicast": {"enabled": False}}}))
-        assert not _opens(plain)  # a plain TCP connection to the TLS endpoint completes no Zenoh session
+        assert not opens(plain)  # a plain TCP connection to the TLS endpoint completes no Zenoh session
         kids.check()
     assert "tls/127.0.0.1" in router.log_path.read_text()
 

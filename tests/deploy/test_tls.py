@@ -18,7 +18,7 @@ from edge.demo.processes import Children, wait_for_port
 from tests.edge.netutil import free_port, wait_until
 
 from .cell import CELL, COBOT
-from .tls import make_pki, shipped, write_client, write_router
+from .tls import make_pki, opens, shipped, write_client, write_router
 
 
 def test_the_shipped_settings_are_mutual_tls_with_name_checks():
@@ -94,18 +94,9 @@ def tls_router(tmp_path_factory):
         yield etc, foreign, port
 
 
-def _opens(config) -> bool:
-    try:
-        bus.open_session(bus.ZenohConfig(config_file=config)).close()
-        return True
-    except Exception as e:
-        assert "cannot open Zenoh session" in str(e)
-        return False
-
-
 def test_the_right_certificate_and_name_are_let_in(tls_router):
     etc, _, port = tls_router
-    assert _opens(write_client(etc, f"tls/localhost:{port}", "monitor"))
+    assert opens(write_client(etc, f"tls/localhost:{port}", "monitor"))
 
 
 def test_a_client_without_a_certificate_is_refused(tls_router):
@@ -116,16 +107,16 @@ def test_a_client_without_a_certificate_is_refused(tls_router):
     for k in ("connect_private_key", "connect_certificate"):
         data["transport"]["link"]["tls"].pop(k)
     path.write_text(json.dumps(data))
-    assert not _opens(path)
+    assert not opens(path)
 
 
 def test_a_certificate_from_another_ca_is_refused(tls_router):
     etc, foreign, port = tls_router
-    assert not _opens(write_client(etc, f"tls/localhost:{port}", "monitor",
+    assert not opens(write_client(etc, f"tls/localhost:{port}", "monitor",
                                    connect_private_key=str(foreign / "tls" / "monitor.key"),
                                    connect_certificate=str(foreign / "tls" / "monitor.crt")))
 
 
 def test_a_name_the_router_certificate_does_not_carry_is_refused(tls_router):
     etc, _, port = tls_router
-    assert not _opens(write_client(etc, f"tls/127.0.0.1:{port}", "monitor"))  # its certificate says localhost
+    assert not opens(write_client(etc, f"tls/127.0.0.1:{port}", "monitor"))  # its certificate says localhost

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import zenoh
 
-from edge import acl, certs
+from edge import acl, bus, certs
 
 from .cell import PASSWORDS, ROUTER_FILE, SHIPPED
 
@@ -59,3 +59,13 @@ def write_client(etc: Path, endpoint: str, user: str, role_file: str | None = No
     path = etc / f"{user}-client.json5"
     path.write_text(json.dumps(conf, indent=1))
     return path
+
+
+def opens(config: Path) -> bool:
+    """Whether a client session with `config` opens (False: the router refused it, with Zenoh's own error)."""
+    try:
+        bus.open_session(bus.ZenohConfig(config_file=config)).close()
+        return True
+    except Exception as e:
+        assert "cannot open Zenoh session" in str(e)
+        return False
