@@ -16,6 +16,7 @@ from edge.errors import GesturelinkError
 
 app = typer.Typer(
     add_completion=False,
+    rich_markup_mode="markdown",  # help says [display], [controller] (extras, TOML tables): rich markup ate them
     no_args_is_help=True,
     pretty_exceptions_enable=False,
     context_settings={"help_option_names": ["-h", "--help"]},

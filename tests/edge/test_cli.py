@@ -36,3 +36,15 @@ def test_user_errors_are_one_line_without_traceback(tmp_path):
 def test_layout_lists_joints_and_classes():
     r = run("layout")
     assert r.returncode == 0 and "thumbEnd" in r.stdout and "NO_GESTURE" in r.stdout
+
+
+def test_help_keeps_square_brackets():
+    """Extras and TOML tables are written in square brackets; help text must show them, not read them as markup."""
+    def words(*args):  # the help as one line of words, whatever the terminal's width and rich's box drew
+        r = run(*args, "--help")
+        assert r.returncode == 0, r.stderr
+        return " ".join(w for w in r.stdout.split() if w.strip("│╭╮╰╯─"))
+
+    assert "pip install 'gesturelink[display]'" in words()
+    assert "its [display] table" in words("display")
+    assert "its [controller] table" in words("controller")
