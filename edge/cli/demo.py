@@ -69,15 +69,22 @@ def soak(
     _interrupt_on_stop()
     summary = run_soak(cfg, echo=typer.echo)
     typer.echo(f"\ngaps {summary['gaps']}  duplicates {summary['duplicates']}  commands lost "
-               f"{summary['commands_lost']}  operator cycles {summary['operator'].get('cycles', 0)}")
+               f"{summary['commands_lost']}  false safety holds {summary['false_safety_holds']}  "
+               f"operator cycles {summary['operator'].get('cycles', 0)}")
     for name, p in summary["processes"].items():
-        typer.echo(f"{name:<11} RSS {p['rss_mb_start']:.1f} -> {p['rss_mb_end']:.1f} MB (after warm-up: "
-                   f"{p['rss_growth_after_warmup_mb']} MB)  CPU {p['cpu_percent_mean']} %")
+        growth = p["rss_growth_after_warmup_mb"]
+        judged = f"{growth:+.1f} MB after warm-up" if growth is not None else "growth not judged"
+        typer.echo(f"{name:<11} RSS {p['rss_mb_start']:.1f} -> {p['rss_mb_end']:.1f} MB ({judged})  "
+                   f"CPU {p['cpu_percent_mean']} %")
     typer.echo(f"{out / 'summary.json'}, {out / 'soak.png'}")
     if not summary["ok"]:
         typer.echo("gesturelink soak: FAILED: " + "; ".join(summary["failures"]), err=True)
         raise typer.Exit(1)
-    typer.echo("ok")
+    if summary["rss_judged"]:
+        typer.echo("ok")
+    else:  # the other checks passed; a leak cannot be told from warm-up in so short a run
+        typer.echo(f"ok, but RSS growth was not judged: that needs a run of at least "
+                   f"{summary['limits']['rss_judged_after_s'] / 60:.0f} minutes (warm-up, then a minute)")
 
 
 def _rehearse(cfg) -> int:

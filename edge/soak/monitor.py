@@ -87,6 +87,9 @@ class Monitor:
         self.explained: set[int] = set()  # command seqs cancelled or dropped before they were issued
         self.enqueued: set[int] = set()  # command seqs accepted into the queue
         self.finished: set[int] = set()  # command seqs done or failed
+        # holds the controller made by itself (deadman, a station lost): nothing in a soak is frozen or killed, so
+        # every one of them is a false stop
+        self.safety_holds: list[str] = []
         self.inbox_drops = 0  # samples the soak's own inbox dropped: then the counts above cannot be trusted
         self._recent: deque[bytes] = deque(maxlen=RECENT_EVENTS)
         self._recent_set: Counter[bytes] = Counter()
@@ -136,6 +139,8 @@ class Monitor:
 
     def _event(self, ev: wire.CobotEvent) -> None:
         self.events[ev.event] += 1
+        if ev.event == "held" and _automatic(ev.reason):
+            self.safety_holds.append(f"{ev.time_us}: {ev.reason}")
         if ev.event in ANSWER_EVENTS and ev.station is not None and ev.cause_seq is not None:
             self.answered.add((ev.station, ev.cause_seq))  # the answer may overtake the command on the way here
         if ev.command_seq is None:
@@ -166,4 +171,11 @@ class Monitor:
             count.first_missing = sorted(missing)[:10]
         unanswered = sorted(f"{s}/{n}" for s, n in self.keyboard - self.answered)
         return {"keys": {k: c.to_json() for k, c in sorted(self.keys.items())}, "events": dict(self.events),
-                "keyboard_commands_seen": len(self.keyboard), "keyboard_unanswered": unanswered}
+                "keyboard_commands_seen": len(self.keyboard), "keyboard_unanswered": unanswered,
+                "safety_holds": list(self.safety_holds)}
+
+
+def _automatic(reason: str | None) -> bool:
+    """A hold the controller made itself, as its reason words it (edge.controller.grammar): the deadman's, or a
+    station's lost liveliness; an operator's CROSS or keyboard hold names its input instead."""
+    return bool(reason) and (reason.startswith("deadman") or reason.endswith(" lost"))

@@ -25,13 +25,20 @@ def summarise(cfg: SoakConfig, kids: Children, monitor: Monitor, timeline: list[
         for what in ("gaps", "duplicates", "malformed"):
             if c[what]:
                 failures.append(f"{key}: {c[what]} {what}")
+    if bus["safety_holds"]:
+        failures.append(f"{len(bus['safety_holds'])} false safety holds (nothing was frozen): "
+                        f"the first at {bus['safety_holds'][0]}")
     if monitor.inbox_drops:
         failures.append(f"the soak's own subscriber dropped {monitor.inbox_drops} samples: its counts are short")
     lost = _lost(operator, monitor, bus, failures)
     return {
         "ok": not failures, "failures": failures, "minutes": cfg.minutes,
-        "limits": {"warmup_s": cfg.warmup_s, "rss_growth_limit_mb": cfg.rss_growth_limit_mb},
+        "limits": {"warmup_s": cfg.warmup_s, "rss_growth_limit_mb": cfg.rss_growth_limit_mb,
+                   "rss_judged_after_s": cfg.warmup_s + FLOOR_S},
+        "rss_judged": bool(processes) and all(p["rss_growth_after_warmup_mb"] is not None
+                                              for p in processes.values()),
         "processes": processes, "commands_lost": len(lost), "lost": lost,
+        "false_safety_holds": len(bus["safety_holds"]),
         "gaps": sum(c["gaps"] for c in bus["keys"].values()),
         "duplicates": sum(c["duplicates"] for c in bus["keys"].values()),
         "bus": bus, "operator": {k: v for k, v in operator.items() if k != "commands"},

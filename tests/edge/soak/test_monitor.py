@@ -109,3 +109,14 @@ def test_the_operator_fetches_keeps_returns_and_confirms_holds():
     assert (ret.action, ret.tool, ret.station) == ("return", 1, "s2")
     report = op.report(200.0, "duration")
     assert report["lost"] == {"s2/2": "no answer within 10 s"} and report["sent"] == 3
+
+
+def test_holds_the_controller_made_itself_are_false_stops_in_a_soak():
+    m = Monitor("c1", "arm1")
+    m.message(EVENT_KEY, _event("held", 10, reason="CROSS from s1", station="s1", command_seq=3))
+    m.message(EVENT_KEY, _event("held", 11, reason="hold from s2 (keyboard)", station="s2", command_seq=4))
+    m.message(EVENT_KEY, _event("held", 20, reason="deadman: station s1 silent 312 ms (limit 250 ms)",
+                                station="s1", command_seq=5))
+    m.message(EVENT_KEY, _event("held", 30, reason="station s2 lost", station="s2", command_seq=6))
+    assert m.finish()["safety_holds"] == ["20: deadman: station s1 silent 312 ms (limit 250 ms)",
+                                          "30: station s2 lost"]
