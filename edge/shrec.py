@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from edge import skeleton, vocabulary
+from edge import glitch, skeleton, vocabulary
 from edge.errors import InputError, read_lines
 from edge.skeleton import NUM_JOINTS, VALUES_PER_JOINT
 
@@ -98,8 +98,10 @@ class Annotations:
 def read_sequence(path: str | Path) -> np.ndarray:
     """(T, 20, 7) float32 frames of a SHREC'21 sequence file: per joint x, y, z (m), then quaternion x, y, z, w.
 
-    Every line holds exactly 140 values (a trailing `;` allowed), each finite and in the physical range of
-    edge.skeleton.out_of_range; anything else is an InputError naming the line and the joint value."""
+    Every line holds exactly 140 values (a trailing `;` allowed), each finite and in the range of
+    edge.skeleton.out_of_range; anything else is an InputError naming the line and the joint value. Tracking
+    glitches (edge.glitch) are returned with the rest, for the consumer to drop; a file that is mostly glitches is
+    an InputError naming their count."""
     path = Path(path)
     lines = read_lines(path, "sequence")
     while lines and not lines[-1].strip():
@@ -116,7 +118,14 @@ def read_sequence(path: str | Path) -> np.ndarray:
         flat = None
     if flat is None or skeleton.out_of_range(flat).any():
         _locate_bad_value(path, rows)
-    return flat.astype(np.float32).reshape(len(lines), NUM_JOINTS, VALUES_PER_JOINT)
+    frames = flat.astype(np.float32).reshape(len(lines), NUM_JOINTS, VALUES_PER_JOINT)
+    glitch.check_file(path, frame_times_us(len(frames)), frames, np.ones(len(frames), dtype=bool))
+    return frames
+
+
+def frame_times_us(n: int, rate_hz: float = FRAME_RATE_HZ) -> np.ndarray:
+    """(n,) int64 sensor times of a SHREC'21 file's frames, which carry none: frame i (from 0) at i / rate."""
+    return np.round(np.arange(n) * (1e6 / rate_hz)).astype(np.int64)
 
 
 def _locate_bad_value(path: Path, rows: list[list[str]]) -> None:

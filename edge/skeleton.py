@@ -29,10 +29,11 @@ NUM_JOINTS = len(JOINTS)
 VALUES_PER_JOINT = 7  # position x, y, z (m), then orientation quaternion x, y, z, w
 ROOT = 0
 
-# The physical range every reader holds a frame's values to. Positions: SHREC'21's world coordinates span -0.2..2.9 m
-# and a Leap sees about 0.6 m; 10 m from the origin is no hand, only a corrupt number. Quaternion components of a
-# unit quaternion lie in [-1, 1]; the slack covers float32 rounding of a normalised value (training set: 0.99991).
-POSITION_LIMIT_M = 10.0
+# The range every reader holds a frame's values to, refusing the file beyond it. Positions: a tracker that lost the
+# hand reports it metres away (14.8 m in a public SHREC'21 file), a glitch that edge.glitch drops; past a kilometre
+# a value is no tracker's guess, only a corrupt number. Quaternion components of a unit quaternion lie in [-1, 1];
+# the slack covers float32 rounding of a normalised value (training set: 0.99991).
+POSITION_LIMIT_M = 1000.0
 QUATERNION_LIMIT = 1.001
 
 

@@ -77,14 +77,16 @@ def detect(
 
     Example: gesturelink detect data/training_set --out runs/sub.txt --delays runs/delays.json
     """
-    from edge.detect import detect_folder
+    from edge.detect import detect_folder, glitch_summary
     from edge.model import OrtConfig
 
     from edge import shrec
 
     with _progress(len(shrec.sequence_files(folder))) as step:
-        found = detect_folder(folder, model, out, delays, OrtConfig(intra_op_threads=threads), progress=step)
-    typer.echo(f"{sum(map(len, found.values()))} gestures in {len(found)} sequences -> {out}")
+        done = detect_folder(folder, model, out, delays, OrtConfig(intra_op_threads=threads), progress=step)
+    dropped = glitch_summary(done)
+    typer.echo(f"{sum(map(len, done.found.values()))} gestures in {len(done.found)} sequences -> {out}"
+               + (f"; {dropped}" if dropped else ""))
 
 
 @app.command()

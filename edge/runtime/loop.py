@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from edge import frames, vocabulary, wire
+from edge import frames, glitch, vocabulary, wire
 from edge.decoder import DecoderEvent
 from edge.errors import InputError
 from edge.model import OnnxModel
@@ -51,19 +51,23 @@ class RunResult:
     # per event, in the same order: when the sensor frame that completed it arrived (wall clock, Unix us), so a
     # subscriber in another process can tell the time the frames took (algorithmic) from compute and transport
     arrivals_us: list[int] = field(default_factory=list)
+    glitches: list[str] = field(default_factory=list)  # the first tracking glitches dropped (edge.glitch), described
 
     def summary(self) -> str:
         c = self.counters
         rate = c["samples"] / self.wall_s if self.wall_s > 0 else 0.0
+        dropped = glitch.summary(c["glitches"], self.glitches)
         return (f"{c['samples']} sensor frames ({rate:.1f}/s), {c['frames']} model frames, {c['windows']} windows, "
                 f"{c['events']} gestures, {c['resets']} resets, {c['drops']} dropped, in {self.wall_s:.1f} s"
+                + (f"; {dropped}" if dropped else "")
                 + (f"; {c['unmatched_events']} gestures reached NO subscriber" if c.get("unmatched_events") else ""))
 
     def to_json(self) -> dict:
         """What `run --json` writes: the summary's figures, the stage timings and every gesture published."""
         return {"model_id": self.model_id, "model_sha256": self.model_sha256, "wall_s": round(self.wall_s, 3),
                 "interrupted": self.interrupted, "counters": self.counters, "latency_ms": self.latency_ms,
-                "events": [json.loads(e.to_bytes()) for e in self.events], "event_arrival_us": self.arrivals_us}
+                "events": [json.loads(e.to_bytes()) for e in self.events], "event_arrival_us": self.arrivals_us,
+                "glitches": self.glitches}
 
 
 def load_model(cfg: RuntimeConfig) -> OnnxModel:
@@ -113,10 +117,13 @@ class Loop:
         self.timer = StageTimer()
         self.recognizer = Recognizer(model, timer=self.timer)  # times window / infer / decode into our timer
         self.resampler = Resampler(self.contract.frame_rate_hz, cfg.resample)
+        self.glitches = glitch.GlitchFilter[Sample]()  # tracking glitches never reach the resampler: lost frames
         # resets: every window reset (gap, hand lost, clock reset); the time rule's cases are counted apart (gaps,
-        # clock_resets, repeats, out_of_order: edge.runtime.resample), and drops is what source and resampler dropped
+        # clock_resets, repeats, out_of_order: edge.runtime.resample), and drops is what source and resampler dropped;
+        # glitches: sensor frames no hand can have made, dropped before the resampler (edge.glitch); no_sensor: 1
+        # from a lost device until frames return
         self.counters = {"samples": 0, "frames": 0, "windows": 0, "events": 0, "resets": 0, "drops": 0,
-                         "sensor_lost": 0, "no_sensor": 0}  # no_sensor: 1 from a lost device until frames return
+                         "glitches": 0, "sensor_lost": 0, "no_sensor": 0}
         self.mirrored = False  # the frames come from a mirrored left hand (edge.frames): LEFT and RIGHT swap back
         self.events: list[wire.GestureEvent] = []
         self.arrivals_us: list[int] = []  # the frame arrival behind each kept event (RunResult.arrivals_us)
@@ -136,6 +143,7 @@ class Loop:
             self.refresh_status()  # the queryable answers from the start, not from the first frame
             for sample in self._timed_samples(stop):
                 self.step(sample)
+            self.glitches.finish()  # a jump the stream never confirmed is a glitch
             self._emit(self.recognizer.finish(), None)  # the stream ended: close an open gesture
         except KeyboardInterrupt:
             interrupted = True
@@ -162,7 +170,8 @@ class Loop:
         self._arrival_s = sample.arrival_s
         self.station.health.frame(sample.has_hand)  # the heartbeat stops if we get stuck inside this frame
         with self.timer.section("resample"):
-            items = self.resampler.push(sample)
+            passed = self.glitches.push(sample, sample.time_us, sample.joints)  # a jump's frames come out late
+            items = [item for s in passed for item in self.resampler.push(s)]
         for item in items:
             if isinstance(item, Reset):
                 self._reset(item)
@@ -171,9 +180,9 @@ class Loop:
         self.timer.add("lag", max(0.0, time.monotonic() - sample.arrival_s))
         # the display's hand after the gestures: a gesture this frame completed never waits for a hand frame's
         # serialisation (a display at 25 Hz does not notice the millisecond)
-        if self.cfg.publish.hand and sample.time_us >= self._hand_due_us:
+        if self.cfg.publish.hand and passed and passed[-1].time_us >= self._hand_due_us:
             with self.timer.section("hand"):
-                self._publish_hand(sample)
+                self._publish_hand(passed[-1])
         if time.monotonic() - self._status_at >= self.cfg.publish.status_every_s:
             self.refresh_status()
         self.station.health.done()
@@ -267,11 +276,13 @@ class Loop:
 
     def _counters(self) -> dict[str, int]:
         self.counters["drops"] = self.source.drops + self.resampler.dropped
+        self.counters["glitches"] = self.glitches.count
         return {**self.counters, **self.resampler.counts, **self.station.counters}
 
     def result(self, interrupted: bool) -> RunResult:
         return RunResult(self.contract.model_id, self.model.sha256, self._counters(), self.timer.summary_ms(),
-                         time.monotonic() - self.started, interrupted, list(self.events), list(self.arrivals_us))
+                         time.monotonic() - self.started, interrupted, list(self.events), list(self.arrivals_us),
+                         [str(g) for g in self.glitches.glitches])
 
 
 def _prob(p: float) -> float:

@@ -17,7 +17,9 @@ Joints are in the training frame (edge.frames), whatever the sensor's mounting. 
 arithmetic; 285 years), strictly increasing (the writer skips a repeat or reversal, so a file holding one was edited
 and is refused, naming the line). A jump forward is allowed: replay treats any gap longer than the resampler's limit
 as a reset and never sleeps through it (edge.runtime.replay). Joint values are JSON numbers (not strings), finite
-and in the physical range of edge.skeleton.out_of_range. `frame_rate_hz` is the nominal rate when the source knows
+and in the range of edge.skeleton.out_of_range. A tracking glitch (edge.glitch: a hand beyond the sensor's reach,
+or a jump no hand makes) is written and read like any frame, for the runtime to drop; a file that is mostly
+glitches is refused. `frame_rate_hz` is the nominal rate when the source knows
 one (a file, the synthetic hand), else null: the timestamps are what replay follows.
 """
 
@@ -34,6 +36,7 @@ from typing import IO, Any
 
 import numpy as np
 
+from edge import glitch
 from edge.errors import InputError, read_lines
 from edge.runtime.base import FRAME_SHAPE, Sample
 from edge.skeleton import JOINTS, NUM_JOINTS, VALUES_PER_JOINT, describe_value, out_of_range
@@ -148,6 +151,7 @@ def read_recording(path: str | Path) -> Recording:
             joints[i], present[i] = frame, True
     if not len(body):
         raise InputError(path, "recording has no frames")
+    glitch.check_file(path, times, joints, present, line_of=lambda frame: body[frame - 1][0])
     return Recording(header, times, joints, present, mirrored)
 
 

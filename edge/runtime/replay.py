@@ -3,6 +3,8 @@ at a multiple of it, or as fast as the consumer takes frames.
 
 SHREC'21 files carry no timestamps; they were captured at 50 Hz, so frame i is stamped i x 20000 us. Our recordings
 (edge.runtime.recording) carry the sensor's own timestamps and "no hand" markers, and replay follows them exactly.
+Replay hands on every frame as the file holds it, tracking glitches too: the runtime loop drops those for every
+source alike (edge.glitch), as the live sensor's.
 """
 
 from __future__ import annotations
@@ -78,5 +80,5 @@ def load(cfg: ReplayConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndar
         rec = recording.read_recording(path)
         return rec.times_us, rec.joints, rec.present, rec.mirrored, rec.header.get("frame_rate_hz")
     frames = shrec.read_sequence(path)  # an InputError naming the line and field if it is neither
-    times = np.round(np.arange(len(frames)) * (1e6 / cfg.frame_rate_hz)).astype(np.int64)
+    times = shrec.frame_times_us(len(frames), cfg.frame_rate_hz)
     return times, frames, np.ones(len(frames), dtype=bool), np.zeros(len(frames), dtype=bool), cfg.frame_rate_hz

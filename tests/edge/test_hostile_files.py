@@ -111,7 +111,7 @@ def test_the_attackers_sequences(tmp_path):
     c = list(GOOD)
     c[9] = "1e39"
     (tmp_path / "2.txt").write_text(";".join(GOOD) + ";\n" + ";".join(c) + ";\n")
-    with pytest.raises(InputError, match=r"2\.txt:2: joint 1 \(thumbA\) z: 1e39 is not finite or beyond \+-10"):
+    with pytest.raises(InputError, match=r"2\.txt:2: joint 1 \(thumbA\) z: 1e39 is not finite or beyond \+-1000"):
         shrec.read_sequence(tmp_path / "2.txt")
 
 

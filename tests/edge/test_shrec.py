@@ -4,12 +4,12 @@ import pytest
 from edge import shrec
 from edge.errors import InputError
 from edge.shrec import DefectPolicy, Interval
+from tests.edge.hands import random_frames
 
 
 def _frames(n, seed=0):
-    rng = np.random.default_rng(seed)
-    f = np.clip(rng.normal(size=(n, 20, 7)), -1, 1).astype(np.float32)  # quaternion components are within +-1
-    f[0, 0, 0] = np.float32(1.2e-05)  # the real files carry exponents too
+    f = random_frames(n, seed)
+    f[0, 0, 3] = np.float32(1.2e-05)  # the real files carry exponents too
     return f
 
 

@@ -11,6 +11,7 @@ from edge.errors import InputError
 from edge.runtime import recording
 from edge.runtime.base import Sample
 from edge.runtime.replay import ReplayConfig, ReplaySource
+from tests.edge.hands import random_frames
 
 
 class FakeClock:
@@ -28,8 +29,6 @@ class FakeClock:
         self.now += s
 
 
-def _frames(n, seed=0):
-    return np.clip(np.random.default_rng(seed).normal(size=(n, 20, 7)), -1, 1).astype(np.float32)  # in range
 
 
 def _play(path, speed, work_s=0.0):
@@ -43,7 +42,7 @@ def _play(path, speed, work_s=0.0):
 
 
 def test_shrec_file_is_stamped_at_50hz_and_played_at_the_recorded_rate(tmp_path):
-    frames = _frames(5)
+    frames = random_frames(5)
     shrec.write_sequence(tmp_path / "1.txt", frames)
     out, _ = _play(tmp_path / "1.txt", speed=1.0)
     assert [s.time_us for s, _ in out] == [0, 20_000, 40_000, 60_000, 80_000]
@@ -53,14 +52,14 @@ def test_shrec_file_is_stamped_at_50hz_and_played_at_the_recorded_rate(tmp_path)
 
 
 def test_speed_scales_the_schedule_but_not_the_sensor_timestamps(tmp_path):
-    shrec.write_sequence(tmp_path / "1.txt", _frames(5))
+    shrec.write_sequence(tmp_path / "1.txt", random_frames(5))
     out, _ = _play(tmp_path / "1.txt", speed=2.0)
     assert [s.time_us for s, _ in out] == [0, 20_000, 40_000, 60_000, 80_000]
     assert [round(now - 100.0, 6) for _, now in out] == [0.0, 0.01, 0.02, 0.03, 0.04]
 
 
 def test_a_slow_consumer_is_not_slept_on_and_speed_0_never_sleeps(tmp_path):
-    shrec.write_sequence(tmp_path / "1.txt", _frames(5))
+    shrec.write_sequence(tmp_path / "1.txt", random_frames(5))
     out, clock = _play(tmp_path / "1.txt", speed=1.0, work_s=0.05)  # slower than 50 Hz: frames are late
     assert clock.slept == [] and [s.arrival_s for s, _ in out] == pytest.approx([100.0, 100.02, 100.04, 100.06,
                                                                                   100.08])  # lag stays visible
@@ -69,7 +68,7 @@ def test_a_slow_consumer_is_not_slept_on_and_speed_0_never_sleeps(tmp_path):
 
 
 def test_recording_round_trip_keeps_timestamps_hand_flags_and_float32_bits(tmp_path):
-    frames = _frames(4)
+    frames = random_frames(4)
     path = tmp_path / "r.jsonl"
     header = recording.make_header({"type": "test"}, 120.0)
     times = [1_000_000, 1_008_333, 1_016_667, 1_025_000]
@@ -132,7 +131,7 @@ def test_a_forward_jump_in_a_recording_is_never_slept_through(tmp_path):
     times = [0, 20_000, 40_000, 10**15, 10**15 + 20_000]
     with recording.RecordingWriter(path, recording.make_header({"type": "test"}, 50.0)) as w:
         for t in times:
-            w.write(Sample(t, _frames(1)[0], 0.0))
+            w.write(Sample(t, random_frames(1)[0], 0.0))
     out, clock = _play(path, speed=1.0)
     assert [s.time_us for s, _ in out] == times
     assert [round(now - 100.0, 6) for _, now in out] == [0.0, 0.02, 0.04, 0.04, 0.06]  # due at once after the jump
