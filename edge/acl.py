@@ -6,7 +6,8 @@ Roles, and the Zenoh user name each client proves (transport/auth/usrpwd):
 
     edge-<station>       publishes only gesturelink/<cell>/<station>/{gesture,scores,heartbeat,...}, its liveliness
                          token .../alive, and answers .../status
-    keyboard-<station>   publishes only gesturelink/<cell>/<station>/keys and the station's token .../alive
+    keyboard-<station>   publishes only gesturelink/<cell>/<station>/{keys,hold,keyboard_heartbeat} and the
+                         station's token .../alive
     controller           reads every station of its cell; alone writes gesturelink/<cell>/cobot/<id>/...
     monitor              reads everything in the cell (samples, tokens, queries); writes nothing
 
@@ -39,11 +40,16 @@ ETC = "/etc/gesturelink"
 # write, and everything else the edge runtime publishes (a topic added to wire.StationTopic is the edge box's unless
 # it is named here).
 TOKEN, QUERYABLE, HOLD = "alive", "status", "hold"
-KEYBOARD_PUTS = ("keys", HOLD)
-EDGE_PUTS = tuple(t for t in wire.STATION_TOPICS if t not in ("keys", TOKEN, QUERYABLE))
-CONTROLLER_READS = ("gesture", HOLD, "keys", "heartbeat")  # what the controller subscribes to, besides the tokens
+KEYBOARD_PUTS = ("keys", HOLD, "keyboard_heartbeat")
+EDGE_PUTS = tuple(t for t in wire.STATION_TOPICS if t not in ("keys", "keyboard_heartbeat", TOKEN, QUERYABLE))
+# what the controller subscribes to, besides the tokens
+CONTROLLER_READS = ("gesture", HOLD, "keys", "heartbeat", "keyboard_heartbeat")
 READS = ["declare_subscriber", "declare_liveliness_subscriber", "liveliness_query", "query"]  # ingress: asking
 DELIVERED = ["put", "reply", "liveliness_token", "declare_queryable"]  # egress: what askers are sent
+# No message of the cell comes near this; a larger one is dropped by the router as it arrives, before it is
+# reassembled in memory or forwarded (Zenoh's transport/link/rx/max_message_size; unfragmented batches, up to
+# 64 KiB, always pass).
+MAX_MESSAGE_BYTES = 65_536
 LEARNS = ["declare_subscriber", "declare_liveliness_subscriber", "liveliness_query", "query"]  # egress: to writers
 
 
@@ -140,7 +146,7 @@ def router_config(spec: CellSpec) -> dict[str, Any]:
         "listen": {"endpoints": [spec.listen]},
         "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": False}},
         "transport": {
-            "link": {"tls": {
+            "link": {"rx": {"max_message_size": MAX_MESSAGE_BYTES}, "tls": {
                 "listen_private_key": f"{spec.tls_dir}/router.key",
                 "listen_certificate": f"{spec.tls_dir}/router.crt",
                 "root_ca_certificate": f"{spec.tls_dir}/ca.crt",
@@ -166,5 +172,6 @@ def render(spec: CellSpec) -> str:
         f"// client in {spec.users_file}, readable by the zenohd user only); access control denies by default and",
         f"// allows each role only its own keys. Users: {', '.join(users(spec))}.",
         "// Multicast scouting is off: on a plant network, peers are named, never discovered.",
+        f"// A message over {MAX_MESSAGE_BYTES} bytes is dropped on arrival (transport/link/rx/max_message_size).",
     ]
     return "\n".join(head) + "\n" + json.dumps(router_config(spec), indent=2) + "\n"

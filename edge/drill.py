@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
+import zenoh
 
 from edge import bus, vocabulary, wire
 from edge.demo.processes import Children, free_port, wait_for_port
@@ -202,11 +203,7 @@ def flood(holds: int, n_flood: int, out: Path, flooded: str = "s2", echo: Callab
         _wait(lambda: genuine.matched, 10, "the genuine station found no subscriber")
         key = wire.station_key(CELL, flooded, "gesture")
         # the flooder is another session in its own process, as an attacker's or a faulty box's would be
-        flooder = subprocess.Popen([sys.executable, "-m", "edge.drill", cell.ep, key, str(n_flood)],
-                                   stdout=subprocess.PIPE, text=True)
-        assert flooder.stdout is not None
-        if flooder.stdout.readline().strip() != "ready":
-            raise DrillError("drill: the flooding process did not start")
+        flooder = start_flooder(connect=cell.ep, key=key, n=n_flood)
         t0 = _now_us()
         sent = []
         for i in range(holds):
@@ -285,17 +282,35 @@ def status_cost(minutes: float, calls: int = 200, echo: Callable[[str], None] = 
     return result
 
 
-def _flood_main(endpoint: str, key: str, n: int) -> None:
-    """The flooding process: connect, say "ready", then put `n` valid events on `key` as fast as it can."""
+def start_flooder(**args: Any) -> subprocess.Popen:
+    """The flooding process (`_flood_main`'s arguments), started and ready: it floods from the next instant."""
+    proc = subprocess.Popen([sys.executable, "-m", "edge.drill", json.dumps(args)], stdout=subprocess.PIPE, text=True)
+    assert proc.stdout is not None
+    if proc.stdout.readline().strip() != "ready":
+        proc.kill()
+        raise DrillError("drill: the flooding process did not start")
+    return proc
+
+
+def _flood_main(connect: str, key: str, n: int, priority: str = "data", label: str = "ONE", pad: int = 0,
+                seconds: float = 0.0) -> None:
+    """The flooding process: connect (`connect` is an endpoint or a client config file, for a role's credentials),
+    say "ready", then put `n` valid events on `key` as fast as it can (or keep going for `seconds`), at `priority`
+    (a zenoh.Priority name), each padded with `pad` bytes of JSON whitespace (still a valid event, if anyone parsed
+    it)."""
     station = key.split("/")[2]
-    with bus.open_session(bus.ZenohConfig(mode="client", connect=[endpoint])) as session:
-        pub = session.declare_publisher(key, encoding=bus.JSON)
+    cfg = (bus.ZenohConfig(config_file=Path(connect)) if connect.endswith(".json5")
+           else bus.ZenohConfig(mode="client", connect=[connect]))
+    with bus.open_session(cfg) as session:
+        pub = session.declare_publisher(key, encoding=bus.JSON, priority=getattr(zenoh.Priority, priority.upper()))
         deadline = time.monotonic() + 10
         while not pub.matching_status.matching and time.monotonic() < deadline:
             time.sleep(0.01)
         print("ready", flush=True)
-        for i in range(n):
-            pub.put(_event(station, 100_000 + i, "ONE").to_bytes())
+        padding, end, i = b" " * pad, time.monotonic() + seconds, 0
+        while i < n or time.monotonic() < end:
+            pub.put(padding + _event(station, 100_000 + i, label).to_bytes())
+            i += 1
         time.sleep(0.2)  # let the last puts leave before the session closes
 
 
@@ -305,5 +320,5 @@ def write(result: dict[str, Any], path: Path | None) -> None:
         path.write_text(json.dumps(result, indent=1) + "\n")
 
 
-if __name__ == "__main__":
-    _flood_main(sys.argv[1], sys.argv[2], int(sys.argv[3]))
+if __name__ == "__main__":  # the flooding process: its arguments as one JSON object (see `start_flooder`)
+    _flood_main(**json.loads(sys.argv[1]))

@@ -69,7 +69,7 @@ def _flagged(joints: np.ndarray) -> np.ndarray:
 
 def _why(p: np.ndarray) -> str:
     far = np.linalg.norm(p - SENSOR_ORIGIN_M, axis=-1)
-    j = int(np.argmax(far))
+    j = 0 if far[0] > REACH_M else int(np.argmax(far))  # the palm when it is out: the hand, not one finger
     return f"{JOINTS[j]} {far[j]:.1f} m from the sensor (reach {REACH_M:g} m)"
 
 

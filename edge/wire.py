@@ -7,6 +7,8 @@ Keys:
     gesturelink/<cell>/<station>/hand             HandFrame, optional, the sensor's hand downsampled (the display)
     gesturelink/<cell>/<station>/alive            liveliness token of the station's edge runtime
     gesturelink/<cell>/<station>/heartbeat        Heartbeat, at a fixed rate: the controller's deadman watches it
+    gesturelink/<cell>/<station>/keyboard_heartbeat   Heartbeat of the station's keyboard (source "keyboard"): a
+                                                  keyboard can hold the arm, so the deadman watches it too
     gesturelink/<cell>/<station>/hold             the hold lane: a hold GestureEvent (CROSS) from the runtime or a
                                                   hold CobotCommand from the keyboard, and nothing else
     gesturelink/<cell>/<station>/status           queryable, answers StatusReply
@@ -94,11 +96,14 @@ class GestureEvent(Message):
 
 
 class Heartbeat(Message):
-    """The station's edge runtime is alive and its loop is making progress, sent at a fixed rate from its own
-    thread. A frozen box (SIGSTOP, a hang, a pulled cable) stops them: the controller holds the station's task when
-    they fall silent for longer than its deadman limit. A loop that stops making progress stops them too."""
+    """The station's edge runtime (or keyboard) is alive and its loop is making progress, sent at a fixed rate from
+    its own thread. A frozen box (SIGSTOP, a hang, a pulled cable) stops them: the controller holds the station's
+    task when they fall silent for longer than its deadman limit. A loop that stops making progress stops them too."""
 
     kind: Literal["heartbeat"] = "heartbeat"
+    source: Literal["runtime", "keyboard"] = Field(
+        "runtime", description="what beats: the edge runtime (on .../heartbeat) or the keyboard (on "
+                               ".../keyboard_heartbeat); each is watched on its own")
     seq: int = Field(ge=0, description="per-runtime counter from 0; a gap is a lost heartbeat")
     cell: Id
     station: Id
@@ -175,7 +180,9 @@ class CobotState(Message):
     selections: dict[str, PendingSelection] = Field(
         default_factory=dict, description="station -> its pending tool selection (the grammar state)")
     holds: dict[str, str] = Field(default_factory=dict, description="station -> what holds the cobot for it: the "
-                                                                    "hold input, or 'lost'; empty: not held")
+                                                                    "hold input (CROSS, hold), 'lost', 'deadman', "
+                                                                    "joined by '+', first cause first; empty: not "
+                                                                    "held")
     queued: int = Field(0, ge=0, description="tasks waiting behind the running one")
 
 
@@ -236,7 +243,8 @@ def _wire_error(e: ValidationError, what: str, key: str) -> WireError:
 
 # ---- key expressions -----------------------------------------------------------------------------------------------
 
-StationTopic = Literal["gesture", "hold", "scores", "hand", "alive", "status", "keys", "heartbeat"]
+StationTopic = Literal["gesture", "hold", "scores", "hand", "alive", "status", "keys", "heartbeat",
+                       "keyboard_heartbeat"]
 STATION_TOPICS: tuple[str, ...] = StationTopic.__args__
 COBOT_TOPICS: tuple[str, ...] = ("command", "state", "event", "status")
 

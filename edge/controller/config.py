@@ -103,13 +103,21 @@ class ControllerConfig(Config):
                                             "on within this of its arrival, not at the next physics step (1/240 s "
                                             "later at worst); each look at an empty inbox costs microseconds")
     inbox_size: int = Field(256, ge=8, le=65_536,
-                            description="samples queued per station and topic (and again for each station's hold "
-                                        "lane) before new ones are dropped and counted: a flood on one station's "
-                                        "keys fills only that station's queue, never another's, never a hold's")
+                            description="samples queued per station and lane (hold, gesture, keys); when full, the "
+                                        "oldest goes: a flood on one station's lane fills only that queue, never "
+                                        "another station's, never a hold lane")
     lane_budget: int = Field(8, ge=1, le=4096,
-                             description="inputs taken from each station's queue per loop iteration (after every "
-                                         "hold): one busy station cannot starve the others or the physics step; "
-                                         "8 x 240 iterations/s is far more than any operator sends")
+                             description="gestures and keys taken from each station's lane per loop iteration (holds "
+                                         "are looked at between each): one busy station cannot starve the others or "
+                                         "the physics step; 8 x 240 iterations/s is far more than any operator sends")
+    hold_budget: int = Field(2, ge=1, le=64,
+                             description="holds taken from each station's hold lane per look, the stations in turn: "
+                                         "a station flooding its own hold lane delays another station's hold by at "
+                                         "most this many of its holds")
+    max_payload_bytes: int = Field(8192, ge=1024, le=1_048_576,
+                                   description="a station input larger than this is refused unread, bytes (a "
+                                               "gesture event is under 1 KiB); the controller's Zenoh session also "
+                                               "drops any message over 64 KiB before it is reassembled")
 
     @field_validator("cell", "cobot")
     @classmethod

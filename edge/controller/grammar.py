@@ -7,11 +7,15 @@ deterministic: no transport, no robot, no clock of its own (every call takes `no
 Tasks (fetch, return, home) run one at a time: the next is issued when the cobot reports the running one done.
 Hold and resume bypass the queue. A hold is always applied: a hold that is stale, from a skewed clock or a
 duplicate is applied all the same, and logged as such (refusing a stop for its timestamp is never the safe side).
-A hold is released only by the station that made it (whoever stops the arm is the one who knows it is safe
-again); a hold for a lost or silent station, by an operator's resume once that station is back.
+A hold belongs to its station and only that station's OK or resume releases it (whoever stops the arm is the one
+who knows it is safe again), whatever happens to the station's processes meanwhile: a station lost or silent adds
+its own reason to the station's holds and never replaces an operator's; that reason ends with the station's
+resume once the station is back.
 
-The deadman: a station whose heartbeat has been heard is watched from then on; when it has been silent (or has
-reported no sensor) for longer than `deadman_ms`, the task running for it is held, whatever else happens.
+The deadman: each heartbeat source of a station (its runtime, its keyboard) is watched once heard; when one has
+been silent (or has reported no sensor) for longer than `deadman_ms`, the task running for the station is held,
+whatever else happens. Silence is measured on heartbeats the service read just before the check, so a controller
+that stalled is not mistaken for a silent station; when it did stall, the hold's reason says so.
 Every refusal is a CobotEvent "rejected" whose reason says why.
 """
 
@@ -30,7 +34,8 @@ log = logging.getLogger(__name__)
 Output = wire.CobotCommand | wire.CobotEvent
 LOST = "lost"  # hold reason: the station's liveliness token went away
 DEADMAN = "deadman"  # hold reason: the station's heartbeat fell silent, or it reported no sensor
-AUTOMATIC = (LOST, DEADMAN)  # holds the controller made itself; any operator's resume ends them once cleared
+AUTOMATIC = (LOST, DEADMAN)  # holds the controller made itself; the station's resume ends them once cleared
+STALL_NOTE_US = 100_000  # a controller gap this long before a deadman check is named in the hold's reason
 NO_STATION = "?"  # a keyboard command that names no station: refused by the gate, reported without one
 
 
@@ -41,10 +46,11 @@ class Grammar:
         self.selection: dict[str, Selection] = {}
         self.queue: deque[wire.CobotCommand] = deque()
         self.running: wire.CobotCommand | None = None
-        self.holds: dict[str, str] = {}  # station -> what holds it: the hold gesture's label, or LOST
+        self.holds: dict[str, list[str]] = {}  # station -> what holds it, oldest first: hold inputs, LOST, DEADMAN
         self.alive: set[str] = set()
-        self.heard: dict[str, int] = {}  # station -> when its last heartbeat with a working sensor arrived (us)
-        self.heard_any: dict[str, int] = {}  # station -> when its last heartbeat of any kind arrived (us)
+        # (station, source) -> when its last heartbeat with a working sensor / of any kind was read (us)
+        self.heard: dict[tuple[str, str], int] = {}
+        self.heard_any: dict[tuple[str, str], int] = {}
         self.silent: dict[str, str] = {}  # station -> why the deadman counts it as silent now
         self.tool_at: dict[str, str] = {str(t): "slot" for t in wire.TOOLS}
         self.counters: Counter[str] = Counter()
@@ -83,19 +89,22 @@ class Grammar:
         self._event("rejected", now_us, reason=reason[:256])
         return self._flush()
 
-    def heartbeat(self, station: str, sensor_ok: bool, now_us: int) -> list[Output]:
-        """A heartbeat from `station` arrived now (the controller's clock: the sender's is never trusted here)."""
+    def heartbeat(self, station: str, sensor_ok: bool, now_us: int, source: str = "runtime") -> list[Output]:
+        """A heartbeat of `station`'s `source` (runtime | keyboard) was read now (the controller's clock: the
+        sender's is never trusted here)."""
         if station not in self.gate.stations:
             return self._flush()
-        if station not in self.heard_any:
-            log.info("deadman armed for station %s: its task holds after %g ms without a heartbeat", station,
-                     self.cfg.deadman_ms)
-            self.heard.setdefault(station, now_us)
-        self.heard_any[station] = now_us
+        who = (station, source)
+        if who not in self.heard_any:
+            log.info("deadman armed for station %s%s: its task holds after %g ms without a heartbeat", station,
+                     _of(source), self.cfg.deadman_ms)
+            self.heard.setdefault(who, now_us)
+        self.heard_any[who] = now_us
         if sensor_ok:
-            self.heard[station] = now_us
-            if self.silent.pop(station, None) is not None:
-                log.warning("station %s heard again (a hold it caused stays until an operator resumes)", station)
+            self.heard[who] = now_us
+            if station in self.silent and not self._silent_sources(station, now_us):
+                del self.silent[station]
+                log.warning("station %s heard again (a hold it caused stays until its operator resumes)", station)
         return self._flush()
 
     def liveliness(self, station: str, alive: bool, now_us: int) -> list[Output]:
@@ -105,8 +114,9 @@ class Grammar:
             log.info("station %s alive", station)
             return self._flush()
         # a clean exit undeclares the token: the deadman stops watching (the LOST rule below takes over)
-        self.heard.pop(station, None)
-        self.heard_any.pop(station, None)
+        for who in [w for w in self.heard if w[0] == station]:
+            self.heard.pop(who, None)
+            self.heard_any.pop(who, None)
         self.silent.pop(station, None)
         self.alive.discard(station)
         self.selection.pop(station, None)
@@ -139,9 +149,11 @@ class Grammar:
         """The cobot's measured tool locations: the truth the plan is built on."""
         self.tool_at = dict(tool_at)
 
-    def tick(self, now_us: int) -> list[Output]:
+    def tick(self, now_us: int, stalled_us: int = 0) -> list[Output]:
+        """Time passes. `stalled_us`: how long the caller itself was away before this check (a stall of the
+        controller, not of a station), named in a deadman hold's reason."""
         self._expire(now_us)
-        self._deadman(now_us)
+        self._deadman(now_us, stalled_us)
         return self._flush()
 
     # ---- the rules -------------------------------------------------------------------------------------------------
@@ -154,19 +166,31 @@ class Grammar:
                 self._event("rejected", now_us, cause_seq=sel.cause_seq, station=station,
                             reason=f"selection of tool {sel.tool} expired after {self.cfg.selection_timeout_s:g} s")
 
-    def _deadman(self, now_us: int) -> None:
+    def _silent_sources(self, station: str, now_us: int) -> list[str]:
+        """Why each silent heartbeat source of `station` counts as silent now (empty: none is)."""
         limit_us = self.cfg.deadman_ms * 1000
-        for station, last_ok in self.heard.items():
-            if now_us - last_ok <= limit_us:
+        out = []
+        for (s, source), last_ok in self.heard.items():
+            if s != station or now_us - last_ok <= limit_us:
                 continue
+            heard = now_us - self.heard_any.get((s, source), last_ok) <= limit_us
+            out.append(f"station {station}{_of(source)} " + ("reports no sensor" if heard else "silent")
+                       + f" for {(now_us - last_ok) / 1e3:.0f} ms")
+        return out
+
+    def _deadman(self, now_us: int, stalled_us: int) -> None:
+        for station in sorted({s for s, _ in self.heard}):
             if station not in self.silent:
-                heard = now_us - self.heard_any.get(station, last_ok) <= limit_us
-                self.silent[station] = (f"station {station} reports no sensor for {(now_us - last_ok) / 1e3:.0f} ms"
-                                        if heard else f"station {station} silent for {(now_us - last_ok) / 1e3:.0f} ms")
+                why = self._silent_sources(station, now_us)
+                if not why:
+                    continue
+                stall = (f"; this controller itself was stalled {stalled_us / 1e3:.0f} ms before the check"
+                         if stalled_us >= STALL_NOTE_US else "")
+                self.silent[station] = ", ".join(why) + stall
                 self.counters["deadman"] += 1
                 log.warning("deadman: %s (limit %g ms)", self.silent[station], self.cfg.deadman_ms)
             run = self.running
-            if run is not None and run.station == station and station not in self.holds:
+            if run is not None and run.station == station and DEADMAN not in self.holds.get(station, ()):
                 self._hold(station, DEADMAN, f"deadman: {self.silent[station]} (limit {self.cfg.deadman_ms:g} ms)",
                            run.origin, None, now_us)
 
@@ -244,8 +268,11 @@ class Grammar:
         self._accept(item, now_us, f"cancelled {_task(mine[-1])} before it started", command_seq=mine[-1].seq)
 
     def _hold(self, station: str, why: str, reason: str, origin: str, cause: int | None, now_us: int) -> None:
-        # never refused, even when already holding: a protective stop is always honoured and always confirmed
-        self.holds[station] = why
+        # never refused, even when already holding: a protective stop is always honoured and always confirmed;
+        # a reason the station already holds for stays where it is (the first cause is named first)
+        reasons = self.holds.setdefault(station, [])
+        if why not in reasons:
+            reasons.append(why)
         cmd = self._command("hold", None, station, origin, cause, now_us)
         self._out.append(cmd)
         self._event("held", now_us, cmd, reason=reason)
@@ -253,10 +280,12 @@ class Grammar:
     def _resume(self, item: Input, now_us: int) -> None:
         if not self.holds:
             return self._reject(item, now_us, f"{item.what}: nothing is held")
-        if item.station in self.holds and self.holds[item.station] not in AUTOMATIC:
-            del self.holds[item.station]
-        for station in [s for s, why in self.holds.items() if self._cleared(s, why)]:
-            del self.holds[station]  # that station is back and an operator confirms: its hold may end
+        mine = self.holds.get(item.station)
+        if mine is not None:
+            # the station's own inputs' holds end; a lost or silent station's only once it is back
+            mine[:] = [why for why in mine if why in AUTOMATIC and not self._cleared(item.station, why)]
+            if not mine:
+                del self.holds[item.station]
         if self.holds:
             left = ", ".join(self.hold_reasons())
             return self._reject(item, now_us, f"still held: {left}")
@@ -266,8 +295,12 @@ class Grammar:
         self._issue(now_us)
 
     def hold_reasons(self) -> list[str]:
-        """What holds the cobot now, one line per station."""
-        return [_held(s, w) for s, w in self.holds.items()]
+        """What holds the cobot now, one line per station (its reasons, the first cause first)."""
+        return [", ".join(_held(s, w) for w in whys) for s, whys in self.holds.items()]
+
+    def holds_wire(self) -> dict[str, str]:
+        """station -> its hold reasons joined by '+', the first cause first (CobotState.holds)."""
+        return {s: "+".join(whys) for s, whys in self.holds.items()}
 
     def _cleared(self, station: str, why: str) -> bool:
         """An automatic hold whose cause is gone: the station is alive again, or heard again."""
@@ -341,6 +374,11 @@ def _held(station: str, why: str) -> str:
     if why == DEADMAN:
         return f"station {station} silent (deadman)"
     return f"{why} from {station}"
+
+
+def _of(source: str) -> str:
+    """How a heartbeat source is named after its station: the runtime is the station itself."""
+    return "" if source == "runtime" else f"'s {source}"
 
 
 def _task(cmd: wire.CobotCommand) -> str:

@@ -4,7 +4,9 @@ gesturelink/<cell>/<station>/keys for the controller to admit, check and queue e
     1-4 select a tool   g fetch it here   e return the tool here   d cancel   x hold   o resume
 
 A digit only selects (locally, expiring like a gesture selection); `g` sends the fetch. `--script FILE` replays
-timed keys ("<seconds> <key>" per line, '#' comments) so a KPI run needs no terminal.
+timed keys ("<seconds> <key>" per line, '#' comments) so a KPI run needs no terminal. A keyboard can hold the arm,
+so it heartbeats on .../keyboard_heartbeat from its own thread: a frozen keyboard station is held by the
+controller's deadman, not only when its liveliness lease runs out seconds later.
 
     gesturelink keyboard --cell cell1 --station s1 --connect tcp/127.0.0.1:7447 --script runs/keys.txt --linger 20
 """
@@ -13,6 +15,7 @@ from __future__ import annotations
 
 import logging
 import sys
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -42,6 +45,9 @@ class KeyboardConfig(Config):
                                                                      "s (the same rule as a gesture selection)")
     wait_for_controller_s: float = Field(3.0, ge=0, le=600, description="wait this long for the controller's "
                                          "subscription before the first key, s: a key sent before it is lost")
+    heartbeat_period_s: float = Field(
+        0.05, ge=0.01, le=1.0, description="s between heartbeats on .../keyboard_heartbeat. Safety: the controller's "
+                                           "deadman limit (250 ms by default) must be several periods")
     linger_s: float = Field(0.0, ge=0, le=3600,
                             description="stay up this long after the last key, s: the station's liveliness token "
                                         "goes when the keyboard does, and the controller then holds its running task")
@@ -141,7 +147,7 @@ def run(cfg: KeyboardConfig, keys: Iterable[TimedKey], paced: bool = True,
                                        priority=zenoh.Priority.INTERACTIVE_HIGH) as pub, \
                 session.declare_publisher(hold_key, encoding=bus.JSON, express=True, priority=zenoh.Priority.REAL_TIME,
                                           congestion_control=zenoh.CongestionControl.BLOCK) as hold_pub, \
-                session.liveliness().declare_token(alive):
+                session.liveliness().declare_token(alive), _Heartbeat(session, cfg):
             deadline = time.monotonic() + cfg.wait_for_controller_s
             for p, k in ((pub, key), (hold_pub, hold_key)):  # each publisher learns of the controller on its own
                 _wait_for_subscriber(p, k, max(0.0, deadline - time.monotonic()))
@@ -163,6 +169,39 @@ def run(cfg: KeyboardConfig, keys: Iterable[TimedKey], paced: bool = True,
                 echo(line)
             time.sleep(max(0.1, cfg.linger_s))  # at least: let the last put leave before the session closes
     return Sent(sent, unheard)
+
+
+class _Heartbeat:
+    """The keyboard's heartbeat, from its own thread at a fixed period, while the context is open."""
+
+    def __init__(self, session: zenoh.Session, cfg: KeyboardConfig):
+        self.cfg, self.key = cfg, wire.station_key(cfg.cell, cfg.station, "keyboard_heartbeat")
+        log.info("Declaring publisher on '%s' (every %.0f ms)", self.key, cfg.heartbeat_period_s * 1e3)
+        # the deadman's evidence travels like a hold: REAL_TIME, blocking its own thread rather than dropping
+        self.pub = session.declare_publisher(self.key, encoding=bus.JSON, express=True,
+                                             priority=zenoh.Priority.REAL_TIME,
+                                             congestion_control=zenoh.CongestionControl.BLOCK)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._beat, name="keyboard-heartbeat", daemon=True)
+
+    def __enter__(self) -> "_Heartbeat":
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._stop.set()
+        self._thread.join(2.0)
+        self.pub.undeclare()
+
+    def _beat(self) -> None:
+        period, seq, next_at = self.cfg.heartbeat_period_s, 0, time.monotonic()
+        while not self._stop.wait(max(0.0, next_at - time.monotonic())):
+            next_at = max(next_at + period, time.monotonic())  # after a freeze: keep the rate, no burst
+            msg = wire.Heartbeat(source="keyboard", seq=seq, cell=self.cfg.cell, station=self.cfg.station,
+                                 period_ms=period * 1e3, sensor="ok", frame_rate_hz=0.0,
+                                 subscribers=bool(self.pub.matching_status.matching), time_us=time.time_ns() // 1000)
+            self.pub.put(msg.to_bytes())
+            seq += 1
 
 
 def _wait_for_subscriber(pub, key: str, timeout_s: float) -> None:

@@ -78,9 +78,9 @@ class ControlLoop:
         self.log.write(now_us, "liveliness", {"station": station, "alive": alive})
         return self._apply(self.grammar.liveliness(station, alive, now_us), now_us)
 
-    def on_heartbeat(self, station: str, sensor_ok: bool, now_us: int) -> list[Output]:
-        """Not logged: twenty a second per station. What the deadman decides is (a "held" event)."""
-        return self._apply(self.grammar.heartbeat(station, sensor_ok, now_us), now_us)
+    def on_heartbeat(self, station: str, sensor_ok: bool, now_us: int, source: str = "runtime") -> list[Output]:
+        """Not logged: twenty a second per station and source. What the deadman decides is (a "held" event)."""
+        return self._apply(self.grammar.heartbeat(station, sensor_ok, now_us, source), now_us)
 
     def on_malformed(self, key: str, reason: str, now_us: int) -> list[Output]:
         self.log.write(now_us, "malformed", {"key": key, "reason": reason})
@@ -88,10 +88,11 @@ class ControlLoop:
 
     # ---- time ------------------------------------------------------------------------------------------------------
 
-    def step(self, now_us: int) -> list[Output]:
+    def step(self, now_us: int, stalled_us: int = 0) -> list[Output]:
         """Advance the robot one fixed time step; route its reports through the grammar, then log the state if it
-        changed (after the reports, so the log reads: event, then the state it led to)."""
-        out = self.grammar.tick(now_us)
+        changed (after the reports, so the log reads: event, then the state it led to). `stalled_us`: how long
+        the caller was away before this step (Grammar.tick)."""
+        out = self.grammar.tick(now_us, stalled_us)
         for report in self.robot.step(self.cfg.robot.time_step_s):
             out += self.grammar.robot(report.kind, now_us, report.reason)
         self.grammar.sync(self.robot.state().tool_at)
@@ -111,7 +112,7 @@ class ControlLoop:
                                                      expires_time_us=s.made_us + round(s.timeout_s * 1e6))
                       for station, s in g.selection.items()}
         return self.robot.state().to_wire(self.cfg.cell, self.cfg.cobot, now_us).model_copy(
-            update={"selections": selections, "holds": dict(g.holds), "queued": len(g.queue)})
+            update={"selections": selections, "holds": g.holds_wire(), "queued": len(g.queue)})
 
     def captions(self) -> tuple[str, str, str]:
         """What the operator display shows now: the gesture recognised, the last command, the cobot's mode."""

@@ -3,7 +3,8 @@
     gesturelink controller serve --cell cell1 --cobot arm1 --listen tcp/127.0.0.1:7447 --action-log runs/actions.jsonl
 
 Subscribes:  for each of its stations: .../gesture (GestureEvent), .../hold (the hold lane: a hold GestureEvent or
-             keyboard CobotCommand), .../keys (keyboard CobotCommand), .../heartbeat (Heartbeat: the deadman);
+             keyboard CobotCommand), .../keys (keyboard CobotCommand), .../heartbeat and .../keyboard_heartbeat
+             (Heartbeat: the deadman);
              liveliness gesturelink/<cell>/*/alive (history: stations already up are seen at start).
 Publishes:   gesturelink/<cell>/cobot/<id>/command, .../state (every state_period_s), .../event.
 Queryable:   gesturelink/<cell>/cobot/<id>/status (StatusReply).
@@ -15,7 +16,8 @@ state message; (3) a replay is deterministic. The command key is still published
 KPI scripts. A real arm would replace SimCell with a driver implementing the same Protocol.
 
 Callbacks only copy samples into the inbox (edge.controller.inbox: per-station bounded queues, holds first);
-everything else runs on the loop thread.
+everything else runs on the loop thread. Heartbeats are read right before every deadman check, and the time since
+the previous read is passed along: a controller that stalled says so in the hold's reason.
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ from edge import bus, wire
 from edge.cell.robot import open_robot
 from edge.controller.config import ControllerConfig
 from edge.controller.grammar import Output
-from edge.controller.inbox import Inbox, Item
+from edge.controller.inbox import BEATS, Inbox, Item
 from edge.controller.loop import ActionLog, ControlLoop
 from edge.timing import StageTimer
 
@@ -42,13 +44,16 @@ log = logging.getLogger(__name__)
 MAX_CATCH_UP_STEPS = 24  # after a stall, run at most 0.1 s of physics at once rather than spiral
 STATUS_EVERY_S = 1.0  # refresh of the status reply (recent-window percentiles: a fraction of a millisecond)
 MALFORMED_LOG_EVERY_S = 5.0  # a malformed heartbeat stream is said once in a while, not 20 times a second
+# no station message comes near this: a larger one is dropped by Zenoh before it is reassembled in memory
+MAX_MESSAGE_BYTES = 65_536
 
 
 class ControllerService:
     def __init__(self, cfg: ControllerConfig, action_log: str | Path | None = None, record: str | Path | None = None):
         self.cfg = cfg
         self.keys = {t: wire.cobot_key(cfg.cell, cfg.cobot, t) for t in ("command", "state", "event", "status")}
-        self.inbox = Inbox(cfg.cell, cfg.robot.stations, cfg.inbox_size, cfg.lane_budget)
+        self.inbox = Inbox(cfg.cell, cfg.robot.stations, cfg.inbox_size, cfg.lane_budget, cfg.hold_budget,
+                           cfg.max_payload_bytes)
         self.timer = StageTimer()
         # the grammar counts what it decided (accepted, rejected, stale, duplicate, malformed, ...); these count traffic
         self.counters: dict[str, int] = {"gestures": 0, "holds": 0, "keys": 0, "heartbeats": 0, "commands": 0, "events": 0,
@@ -59,10 +64,14 @@ class ControllerService:
         self.status = bus.PreparedReply(self.keys["status"])
         self._stack: ExitStack | None = None
         self._t0 = time.monotonic()
+        self._beats_read = time.monotonic()  # when the heartbeats were last read (Grammar.tick's stalled_us)
 
     def __enter__(self) -> ControllerService:
         with ExitStack() as stack:
-            session = stack.enter_context(bus.open_session(self.cfg.zenoh))
+            # the size bound first, so that a config's own cfg entries (applied after) may still change it
+            zcfg = self.cfg.zenoh.model_copy(update={"cfg": [f"transport/link/rx/max_message_size:{MAX_MESSAGE_BYTES}",
+                                                             *self.cfg.zenoh.cfg]})
+            session = stack.enter_context(bus.open_session(zcfg))
             self.inbox.declare(session, stack, log)
             self.pub = {}
             for topic in ("command", "state", "event"):
@@ -110,7 +119,8 @@ class ControllerService:
                     with self.timer.section("act"):
                         for _ in range(due):
                             self._urgent()
-                            self._publish(self.loop.step(_now_us()))
+                            stalled_us = self._read_beats()  # the deadman checks heartbeats read just now
+                            self._publish(self.loop.step(_now_us(), stalled_us))
                             steps += 1
                 if time.monotonic() >= next_state:
                     next_state += self.cfg.state_period_s
@@ -128,8 +138,9 @@ class ControllerService:
         return self.summary()
 
     def summary(self) -> dict[str, Any]:
-        drops = {f"drops_{q}": n for q, n in self.inbox.drops.items()}
-        return {**self.counters, "drops": sum(self.inbox.drops.values()), **drops, **dict(self.loop.grammar.counters),
+        oversize = {f"oversize_{q}": n for q, n in self.inbox.oversize.items()}
+        return {**self.counters, "oversize": sum(self.inbox.oversize.values()), **oversize,
+                **dict(self.loop.grammar.counters),
                 "latency_ms": self.timer.summary_ms()}
 
     def _drain(self) -> int:
@@ -144,31 +155,46 @@ class ControllerService:
             self._item(item)
         return len(first) + len(beats) + len(rest)
 
+    def _read_beats(self) -> int:
+        """Read the heartbeats waiting now; how long since they were last read, us (a stall of this loop)."""
+        for item in self.inbox.beats():
+            self._heartbeat(item)
+        now = time.monotonic()
+        gap, self._beats_read = now - self._beats_read, now
+        return round(gap * 1e6)
+
     def _urgent(self) -> None:
         """Holds (and liveliness changes) that arrived while this iteration was busy: now, not next iteration."""
         for item in self.inbox.take_urgent():
             self._item(item)
 
     def _item(self, item: Item) -> None:
-        if item.topic == "alive":
+        if item.refused is not None:
+            self.counters["keys" if item.topic == "keys" else "gestures" if item.topic == "gesture" else "holds"] += 1
+            log.warning("rejected oversized message: %s", item.refused)
+            self._publish(self.loop.on_malformed(item.key, item.refused, _now_us()))
+        elif item.topic == "alive":
             self._liveliness(item.key, item.kind, _now_us())
         else:
             self._input(item.topic, item.key, item.payload, _now_us(), item.arrival_us)
 
     def _heartbeat(self, item: Item) -> None:
         self.counters["heartbeats"] += 1
+        source = BEATS[item.topic]
         try:
             _, station, _ = wire.parse_station_key(item.key)
+            if item.refused is not None:
+                raise wire.WireError(item.refused)
             hb = wire.decode(wire.Heartbeat, item.payload, item.key)
-            if hb.station != station or hb.cell != self.cfg.cell:
-                raise wire.WireError(f"{item.key}: Heartbeat for {hb.cell}/{hb.station} on this key")
+            if hb.station != station or hb.cell != self.cfg.cell or hb.source != source:
+                raise wire.WireError(f"{item.key}: Heartbeat of the {hb.source} for {hb.cell}/{hb.station} on this key")
         except wire.WireError as e:
             self.counters["malformed_heartbeats"] += 1
             if time.monotonic() - self._malformed_logged > MALFORMED_LOG_EVERY_S:
                 self._malformed_logged = time.monotonic()
                 log.warning("ignored malformed heartbeat (%d so far): %s", self.counters["malformed_heartbeats"], e)
             return
-        self._publish(self.loop.on_heartbeat(station, hb.sensor != "no_sensor", item.arrival_us))
+        self._publish(self.loop.on_heartbeat(station, hb.sensor != "no_sensor", item.arrival_us, source))
 
     def _input(self, topic: str, key: str, payload: bytes, now_us: int, arrival_us: int | None = None) -> None:
         self.counters["keys" if topic == "keys" else "gestures" if topic == "gesture" else "holds"] += 1
@@ -225,7 +251,7 @@ class ControllerService:
     # ---- status ----------------------------------------------------------------------------------------------------
 
     def _prepare_status(self) -> None:
-        summary = {**self.counters, "drops": sum(self.inbox.drops.values()), **dict(self.loop.grammar.counters)}
+        summary = {**self.counters, "oversize": sum(self.inbox.oversize.values()), **dict(self.loop.grammar.counters)}
         g = self.loop.grammar
         warnings = [f"deadman: {why}" for why in g.silent.values()]
         warnings += [f"held: {why}" for why in g.hold_reasons()]

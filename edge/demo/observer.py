@@ -122,7 +122,9 @@ class Observer:
     def _command(self, key: str, payload: bytes) -> None:
         c = wire.decode(wire.CobotCommand, payload, key)
         self.commands.append(c)
-        self._add(c.issued_time_us, "command", f"{_task(c)} (after {self._cause(c.cause_seq)})", action=c.action,
+        # a hold the controller made itself (a lost or silent station) has no cause input: its "held" event says why
+        after = f"after {self._cause(c.cause_seq)}" if c.cause_seq is not None else "by the controller"
+        self._add(c.issued_time_us, "command", f"{_task(c)} ({after})", action=c.action,
                   tool=c.tool, station=c.station, seq=c.seq, cause_seq=c.cause_seq, origin=c.origin)
 
     def _event(self, key: str, payload: bytes) -> None:
@@ -165,9 +167,13 @@ class Observer:
         return next((e for e in self.events if e.event == name and e.command_seq == cmd.seq), None)
 
     def problem(self) -> str | None:
-        """The latest refusal, hold or failure, with its reason: what to tell the user when the story stops."""
-        bad = [e for e in self.events if e.event in ("rejected", "held", "failed")]
-        return f"{bad[-1].event}: {bad[-1].reason}" if bad else None
+        """What to tell the user when the story stops: the first hold since the last resume (its cause: a later
+        one, such as the station lost after it fell silent, only follows from it), else the latest refusal or
+        failure, with its reason."""
+        resumed = max((i for i, e in enumerate(self.events) if e.event == "resumed"), default=-1)
+        held = [e for e in self.events[resumed + 1:] if e.event == "held"]
+        bad = held[:1] or [e for e in self.events if e.event in ("rejected", "failed")][-1:]
+        return f"{bad[0].event}: {bad[0].reason}" if bad else None
 
     def _cause(self, seq: int | None) -> str:
         g = next((g for g in self.gestures if g.seq == seq), None)

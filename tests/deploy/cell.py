@@ -2,20 +2,23 @@
 loaded into a real router process, and client configs with each role's credentials.
 
 TLS needs the plant's certificates, so only the link changes (tls -> tcp on 127.0.0.1); the `access_control`
-section is read from the shipped file by Zenoh's own parser, exactly as zenohd would read it.
+section and the message size bound are read from the shipped file by Zenoh's own parser, exactly as zenohd would
+read them.
 """
 
 from __future__ import annotations
 
 import json
 import re
+import threading
+import time
 from pathlib import Path
 
 import zenoh
 
 from edge import acl, bus, wire
 from edge.demo.processes import Children, wait_for_port
-from tests.edge.netutil import free_port
+from tests.edge.netutil import free_port, wait_until
 
 ROUTER_FILE = Path(__file__).resolve().parents[2] / "deploy" / "zenoh" / "router.json5"
 SHIPPED = acl.CellSpec(cell="cell1", stations=["s1", "s2"], cobots=["arm1"])  # what the shipped file describes
@@ -23,8 +26,13 @@ CELL, COBOT = SHIPPED.cell, SHIPPED.cobots[0]
 PASSWORDS = {u: f"pw-{u}" for u in acl.users(SHIPPED)}
 
 
+def shipped(key: str) -> dict:
+    """A section of the shipped router config, as Zenoh's own parser reads it."""
+    return json.loads(zenoh.Config.from_file(str(ROUTER_FILE)).get_json(key))
+
+
 def shipped_access_control() -> dict:
-    return json.loads(zenoh.Config.from_file(str(ROUTER_FILE)).get_json("access_control"))
+    return shipped("access_control")
 
 
 def write_router(folder: Path, endpoint: str) -> Path:
@@ -32,7 +40,8 @@ def write_router(folder: Path, endpoint: str) -> Path:
     users.write_text("".join(f"{u}:{p}\n" for u, p in PASSWORDS.items()))
     conf = {"mode": "router", "listen": {"endpoints": [endpoint]},
             "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": False}},
-            "transport": {"auth": {"usrpwd": {"dictionary_file": str(users)}}},
+            "transport": {"auth": {"usrpwd": {"dictionary_file": str(users)}},
+                          "link": {"rx": shipped("transport/link/rx")}},
             "access_control": shipped_access_control()}
     path = folder / "router.json5"
     path.write_text(json.dumps(conf, indent=1))
@@ -89,3 +98,66 @@ class Cell:
         if not self.actions.exists():
             return []
         return [r for r in map(json.loads, self.actions.read_text().splitlines()) if r["kind"] == kind]
+
+    def runtime(self, sensor: Path, name: str = "runtime", station: str = "s1"):
+        """`gesturelink run` for `station` as its edge-<station> role, replaying `sensor` in real time."""
+        return self.kids.start(name, ["run", "--source", "replay", "--input", str(sensor), "--speed", "1",
+                                      "--cell", CELL, "--station", station, "--zenoh-config",
+                                      str(write_client(self.tmp, self.ep, f"edge-{station}"))])
+
+    def keyboard(self, script: Path, station: str):
+        """`gesturelink keyboard` for `station` as its keyboard-<station> role, playing `script`, then staying up."""
+        return self.kids.start(f"keyboard-{station}", [
+            "keyboard", "--cell", CELL, "--cobot", COBOT, "--station", station, "--script", str(script),
+            "--linger", "120", "--zenoh-config", str(write_client(self.tmp, self.ep, f"keyboard-{station}"))])
+
+    def controller_log(self) -> str:
+        return (self.kids.logs / "controller.log").read_text(errors="replace")
+
+
+class Events:
+    """The cobot's events as the monitor sees them."""
+
+    def __init__(self, monitor: zenoh.Session):
+        self.seen: list[wire.CobotEvent] = []
+        self._lock = threading.Lock()
+        self._sub = monitor.declare_subscriber(wire.cobot_key(CELL, COBOT, "event"), self._event)
+
+    def _event(self, sample: zenoh.Sample) -> None:
+        with self._lock:
+            self.seen.append(wire.decode(wire.CobotEvent, sample.payload.to_bytes()))
+
+    def find(self, event: str, station: str | None = None, after: int = 0) -> list[wire.CobotEvent]:
+        with self._lock:
+            return [e for e in self.seen[after:] if e.event == event and station in (None, e.station)]
+
+    def wait(self, event: str, station: str | None = None, after: int = 0, timeout_s: float = 20.0
+             ) -> wire.CobotEvent:
+        assert wait_until(lambda: self.find(event, station, after), timeout_s), \
+            f"no {event!r} event for {station or 'any station'}; saw {[(e.event, e.reason) for e in self.seen]}"
+        return self.find(event, station, after)[0]
+
+    def mark(self) -> int:
+        with self._lock:
+            return len(self.seen)
+
+
+class Keys:
+    """A station's keys as its keyboard-<station> role: commands on .../keys, a hold on the hold lane."""
+
+    def __init__(self, folder: Path, endpoint: str, station: str):
+        self.station, self.seq = station, 0
+        self.session = client(folder, endpoint, f"keyboard-{station}")
+        self.pubs = {t: self.session.declare_publisher(wire.station_key(CELL, station, t), encoding=bus.JSON,
+                                                       express=True) for t in ("keys", "hold")}
+        assert wait_until(lambda: all(p.matching_status.matching for p in self.pubs.values()), 20)
+
+    def send(self, action: str, tool: int | None = None) -> int:
+        self.seq += 1
+        cmd = wire.CobotCommand(seq=self.seq, cell=CELL, cobot=COBOT, action=action, tool=tool, station=self.station,
+                                origin="keyboard", issued_time_us=time.time_ns() // 1000)
+        self.pubs["hold" if action == "hold" else "keys"].put(cmd.to_bytes())
+        return self.seq
+
+    def close(self) -> None:
+        self.session.close()

@@ -74,6 +74,31 @@ def test_the_verdict_names_the_first_step_that_did_not_happen(tmp_path):
     assert verdict(cfg, seen) == "no fetch command was issued"
 
 
+def test_a_failed_delivery_names_the_first_hold_and_a_controllers_own_hold_names_no_cause(tmp_path):
+    """The deadman held first and the lost token followed: the one line names the deadman, the timeline shows the
+    hold command as the controller's, not `hold (after #None)`."""
+    from edge import wire
+
+    cfg = DemoConfig(out=tmp_path)
+    seen = Observer(cfg, write(cfg.script, tmp_path / "p.jsonl"), echo=lambda line: None)
+    seen.t0_us = 0
+    for seq, label in enumerate(["TWO", "GRAB"]):
+        seen._message("gesturelink/cell1/s1/gesture", _gesture(label, seq))
+    base = dict(cell="cell1", cobot="arm1", station="s1", issued_time_us=30_000)
+    seen._message("gesturelink/cell1/cobot/arm1/command", wire.CobotCommand(
+        seq=1, action="fetch", tool=2, origin="gesture", cause_seq=1, **base).to_bytes())
+    seen._message("gesturelink/cell1/cobot/arm1/command", wire.CobotCommand(
+        seq=2, action="hold", origin="gesture", **base).to_bytes())
+    for reason in ("deadman: station s1 silent for 260 ms (limit 250 ms)", "station s1 lost"):
+        seen._message("gesturelink/cell1/cobot/arm1/event", wire.CobotEvent(
+            cell="cell1", cobot="arm1", event="held", reason=reason, command_seq=2, station="s1",
+            time_us=40_000).to_bytes())
+    assert verdict(cfg, seen) == ("tool 2 was not delivered to s1 (held: deadman: station s1 silent for 260 ms "
+                                  "(limit 250 ms))")
+    texts = [e["text"] for e in seen.timeline() if e["kind"] == "command"]
+    assert texts == ["fetch tool 2 -> s1 (after GRAB #1)", "hold (by the controller)"]
+
+
 def _gesture(label, seq):
     from edge import vocabulary, wire
 

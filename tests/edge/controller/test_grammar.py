@@ -123,10 +123,36 @@ def test_the_deadman_holds_the_task_of_a_station_that_falls_silent(g):
     assert not commands(g.tick(t + 500 * MS))  # held once, not again every tick
     out = g.gesture(gesture("OK", 9, t + 600 * MS, "s2"), t + 600 * MS)
     assert events(out, "rejected")[0].reason == "still held: station s1 silent (deadman)"
-    g.heartbeat("s1", True, t + 700 * MS)  # back: the hold stays until an operator resumes
+    g.heartbeat("s1", True, t + 700 * MS)  # back: the hold stays until s1's operator resumes
     assert not commands(g.tick(t + 710 * MS))
     out = g.gesture(gesture("OK", 10, t + 800 * MS, "s2"), t + 800 * MS)
+    assert not commands(out, "resume")  # another station's operator cannot release s1's hold
+    out = g.gesture(gesture("OK", 10, t + 800 * MS, "s1"), t + 800 * MS)
     assert commands(out, "resume")
+
+
+def test_a_manual_hold_outlives_its_stations_loss_and_only_that_station_releases_it(g):
+    g.liveliness("s1", True, T0_US)
+    fetch_two(g)
+    g.request(key_command("hold", 1, T0_US + 600 * MS), T0_US + 600 * MS)
+    out = g.liveliness("s1", False, T0_US + 700 * MS)  # the runtime restarts: its loss adds to the hold
+    assert events(out, "held")[0].reason == "station s1 lost" and g.holds == {"s1": ["hold", "lost"]}
+    g.liveliness("s1", True, T0_US + 900 * MS)
+    out = g.request(key_command("resume", 1, T0_US + 1_000 * MS, "s2"), T0_US + 1_000 * MS)
+    assert not commands(out) and events(out, "rejected")[0].reason == "still held: hold from s1, station s1 lost"
+    out = g.request(key_command("resume", 2, T0_US + 1_100 * MS), T0_US + 1_100 * MS)
+    assert commands(out, "resume") and not g.holds
+
+
+def test_a_deadman_hold_says_when_the_controller_itself_stalled_and_watches_each_source(g):
+    t = T0_US
+    g.heartbeat("s1", True, t)
+    g.heartbeat("s1", True, t, source="keyboard")
+    fetch_two(g, t=t)
+    g.heartbeat("s1", True, t + 400 * MS)  # the runtime beats on; the keyboard fell silent
+    out = g.tick(t + 510 * MS, stalled_us=300_000)
+    assert events(out, "held")[0].reason == ("deadman: station s1's keyboard silent for 510 ms; this controller "
+                                             "itself was stalled 300 ms before the check (limit 250 ms)")
 
 
 def test_the_deadman_holds_on_no_sensor_and_ignores_stations_never_heard(g):
