@@ -5,10 +5,11 @@
 Roles, and the Zenoh user name each client proves (transport/auth/usrpwd):
 
     edge-<station>       publishes only gesturelink/<cell>/<station>/{gesture,scores,heartbeat,...}, its liveliness
-                         token .../alive, and answers .../status
+                         token .../alive, and answers .../status; sees the controller's readiness token
     keyboard-<station>   publishes only gesturelink/<cell>/<station>/{keys,hold,keyboard_heartbeat} and the
-                         station's token .../alive
-    controller           reads every station of its cell; alone writes gesturelink/<cell>/cobot/<id>/...
+                         station's token .../alive; sees the controller's readiness token
+    controller           reads every station of its cell; alone writes gesturelink/<cell>/cobot/<id>/... and
+                         declares its readiness token gesturelink/<cell>/cobot/<id>/ready
     monitor              reads everything in the cell (samples, tokens, queries); writes nothing
 
 Why the rules look the way they do (each found on a real router, and tested in both start orders):
@@ -51,6 +52,7 @@ DELIVERED = ["put", "reply", "liveliness_token", "declare_queryable"]  # egress:
 # 64 KiB, always pass).
 MAX_MESSAGE_BYTES = 65_536
 LEARNS = ["declare_subscriber", "declare_liveliness_subscriber", "liveliness_query", "query"]  # egress: to writers
+WATCHES = ["declare_liveliness_subscriber", "liveliness_query"]  # ingress: a station asking for the readiness token
 
 
 class CellSpec(Config):
@@ -103,6 +105,13 @@ def access_control(spec: CellSpec) -> dict[str, Any]:
         subjects.append({"id": name, "usernames": users})
         policies.append({"id": name, "subjects": [name], "rules": [r["id"] for r in role_rules]})
 
+    ready = [f"{root}/cobot/*/{wire.READY}"]  # written with `*`: a declaration passes only a rule that includes it
+
+    def sees_ready(who: str) -> list[dict[str, Any]]:
+        """A station's runtime and keyboard wait for the controller's readiness token before they send."""
+        return [_rule(f"{who}-asks-ready", "ingress", WATCHES, ready),
+                _rule(f"{who}-sees-ready", "egress", ["liveliness_token"], ready)]
+
     for s in spec.stations:
         mine = f"{root}/{s}"
         role(f"edge-{s}", [f"edge-{s}"], [
@@ -110,11 +119,13 @@ def access_control(spec: CellSpec) -> dict[str, Any]:
             _rule(f"edge-{s}-token", "ingress", ["liveliness_token"], [f"{mine}/{TOKEN}"]),
             _rule(f"edge-{s}-status", "ingress", ["declare_queryable", "reply"], [f"{mine}/{QUERYABLE}"]),
             _rule(f"edge-{s}-learns", "egress", LEARNS, cell_tree),
+            *sees_ready(f"edge-{s}"),
         ])
         role(f"keyboard-{s}", [f"keyboard-{s}"], [
             _rule(f"keyboard-{s}-writes", "ingress", ["put"], [f"{mine}/{t}" for t in KEYBOARD_PUTS]),
             _rule(f"keyboard-{s}-token", "ingress", ["liveliness_token"], [f"{mine}/{TOKEN}"]),
             _rule(f"keyboard-{s}-learns", "egress", LEARNS, cell_tree),
+            *sees_ready(f"keyboard-{s}"),
         ])
     stations = [f"{root}/*/{t}" for t in (*CONTROLLER_READS, TOKEN, QUERYABLE)]
     cobots = [f"{root}/cobot/{c}/{t}" for c in spec.cobots for t in wire.COBOT_TOPICS if t != QUERYABLE]
@@ -124,6 +135,8 @@ def access_control(spec: CellSpec) -> dict[str, Any]:
         _rule("controller-reads-stations", "egress", DELIVERED, stations),
         _rule("controller-writes-cobot", "ingress", ["put"], cobots),
         _rule("controller-status", "ingress", ["declare_queryable", "reply"], cobot_status),
+        _rule("controller-ready", "ingress", ["liveliness_token"],
+              [f"{root}/cobot/{c}/{wire.READY}" for c in spec.cobots]),
         _rule("controller-learns", "egress", LEARNS, cell_tree),
     ])
     role("monitor", ["monitor"], [

@@ -17,6 +17,8 @@ Keys:
     gesturelink/<cell>/cobot/<id>/state          CobotState
     gesturelink/<cell>/cobot/<id>/event           CobotEvent
     gesturelink/<cell>/cobot/<id>/status          queryable, answers StatusReply
+    gesturelink/<cell>/cobot/<id>/ready           liveliness token of the controller, declared once its loop runs:
+                                                  an input sent before it would wait in a queue and arrive stale
 """
 
 from __future__ import annotations
@@ -247,6 +249,7 @@ StationTopic = Literal["gesture", "hold", "scores", "hand", "alive", "status", "
                        "keyboard_heartbeat"]
 STATION_TOPICS: tuple[str, ...] = StationTopic.__args__
 COBOT_TOPICS: tuple[str, ...] = ("command", "state", "event", "status")
+READY = "ready"  # the controller's liveliness token, beside its topics: it is declared, never put
 
 
 def check_id(value: str, what: str = "id") -> str:
@@ -271,8 +274,10 @@ def stations_key(cell: str, topic: StationTopic, station: str = "*") -> str:
     return f"{ROOT}/{check_id(cell, 'cell')}/{chunk}/{topic}"
 
 
-def cobot_key(cell: str, cobot: str, topic: Literal["command", "state", "event", "status"]) -> str:
-    return f"{ROOT}/{check_id(cell, 'cell')}/cobot/{check_id(cobot, 'cobot')}/{topic}"
+def cobot_key(cell: str, cobot: str, topic: Literal["command", "state", "event", "status", "ready"]) -> str:
+    """One cobot's key; cobot "*": every cobot of the cell (a subscription or a liveliness query)."""
+    chunk = cobot if cobot == "*" else check_id(cobot, "cobot")
+    return f"{ROOT}/{check_id(cell, 'cell')}/cobot/{chunk}/{topic}"
 
 
 def parse_station_key(key: str) -> tuple[str, str, str]:

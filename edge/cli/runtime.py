@@ -36,7 +36,8 @@ def run(
     scores: Optional[bool] = typer.Option(None, "--scores/--no-scores", help="publish per-window scores"),
     hand_stream: Optional[bool] = typer.Option(None, "--hand-stream/--no-hand-stream",
                                                help="publish the hand, 25 Hz, on .../hand (for the display)"),
-    wait: Optional[float] = typer.Option(None, "--wait-for-subscriber", help="s to wait for a gesture subscriber"),
+    wait: Optional[float] = typer.Option(None, "--wait-for-subscriber", help="s to wait for a ready controller "
+                                         "(token gesturelink/<cell>/cobot/*/ready) subscribed to the gestures"),
     threads: Optional[int] = typer.Option(None, "--threads", help="ONNX Runtime intra-op threads (default: 1)"),
     cpu: Optional[int] = typer.Option(None, "--cpu", help="pin the inference (loop) thread alone to this CPU"),
     mode: Optional[str] = _MODE,

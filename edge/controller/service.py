@@ -8,6 +8,7 @@ Subscribes:  for each of its stations: .../gesture (GestureEvent), .../hold (the
              liveliness gesturelink/<cell>/*/alive (history: stations already up are seen at start).
 Publishes:   gesturelink/<cell>/cobot/<id>/command, .../state (every state_period_s), .../event.
 Queryable:   gesturelink/<cell>/cobot/<id>/status (StatusReply).
+Liveliness:  gesturelink/<cell>/cobot/<id>/ready, declared once the loop runs (the runtime waits for it).
 
 The simulated cell runs in this process, behind the Robot Protocol, not as a second process on the command key:
 (1) a protective stop reaches the arm as a function call in the same loop iteration, with no network hop to lose
@@ -51,7 +52,8 @@ MAX_MESSAGE_BYTES = 65_536
 class ControllerService:
     def __init__(self, cfg: ControllerConfig, action_log: str | Path | None = None, record: str | Path | None = None):
         self.cfg = cfg
-        self.keys = {t: wire.cobot_key(cfg.cell, cfg.cobot, t) for t in ("command", "state", "event", "status")}
+        self.keys = {t: wire.cobot_key(cfg.cell, cfg.cobot, t) for t in ("command", "state", "event", "status",
+                                                                          wire.READY)}
         self.inbox = Inbox(cfg.cell, cfg.robot.stations, cfg.inbox_size, cfg.lane_budget, cfg.hold_budget,
                            cfg.max_payload_bytes)
         self.timer = StageTimer()
@@ -72,6 +74,7 @@ class ControllerService:
             zcfg = self.cfg.zenoh.model_copy(update={"cfg": [f"transport/link/rx/max_message_size:{MAX_MESSAGE_BYTES}",
                                                              *self.cfg.zenoh.cfg]})
             session = stack.enter_context(bus.open_session(zcfg))
+            self.session = session
             self.inbox.declare(session, stack, log)
             self.pub = {}
             for topic in ("command", "state", "event"):
@@ -105,6 +108,10 @@ class ControllerService:
         dt, steps, t0 = self.cfg.robot.time_step_s, 0, time.monotonic()
         next_state = next_status = t0
         end = float("inf") if duration_s is None else t0 + duration_s
+        # only now, with the cell loaded and the loop about to read the inbox: an input sent on seeing the token is
+        # taken fresh, where one sent on seeing the subscribers (declared seconds earlier) would wait and go stale
+        log.info("Declaring liveliness token on '%s' (the controller is ready)", self.keys[wire.READY])
+        ready = self.session.liveliness().declare_token(self.keys[wire.READY])
         try:
             while not (stop is not None and stop.is_set()) and time.monotonic() < end:
                 started = time.perf_counter()
@@ -134,6 +141,7 @@ class ControllerService:
         except KeyboardInterrupt:
             log.info("interrupted")
         finally:
+            ready.undeclare()
             log.info("served %.1f s; stage latency:\n%s", time.monotonic() - t0, self.timer.format())
         return self.summary()
 

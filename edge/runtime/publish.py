@@ -46,7 +46,8 @@ class PublishConfig(Config):
     )
     wait_for_subscriber_s: float = Field(
         0.0, ge=0, le=600,
-        description="s to wait for a gesture subscriber before reading the source (replays: lose no early event)",
+        description="s to wait for a ready controller (its token gesturelink/<cell>/cobot/*/ready) subscribed to the "
+                    "gestures before reading the source (replays: lose no early event, and send none it takes stale)",
     )
     heartbeat_period_s: float = Field(
         0.05, ge=0.01, le=1.0,
@@ -245,18 +246,31 @@ class StationBus:
             self._hand.put(frame.to_bytes())
 
     def wait_for_subscriber(self) -> bool:
-        """Block up to `wait_for_subscriber_s` until someone subscribes to the gesture key and to the hold lane. Each
-        publisher learns of its subscribers on its own: one that has not yet would drop the first event it sends."""
+        """Block up to `wait_for_subscriber_s` until a controller is ready (its liveliness token
+        gesturelink/<cell>/cobot/*/ready) and subscribes to the gesture key and to the hold lane. The token, not the
+        subscription, says its loop runs: it subscribes seconds before, while its cell loads, and an event sent then
+        waits in its queue and arrives stale. Each publisher learns of its subscribers on its own: one that has not
+        yet would drop the first event it sends."""
         timeout = self.cfg.wait_for_subscriber_s
         if timeout <= 0:
             return True
-        log.info("Waiting up to %.0f s for a subscriber on '%s' and '%s'", timeout, self.keys["gesture"],
-                 self.keys["hold"])
+        ready_key = wire.cobot_key(self.cell, "*", wire.READY)
+        log.info("Waiting up to %.0f s for a ready controller ('%s') subscribed to '%s' and '%s'", timeout, ready_key,
+                 self.keys["gesture"], self.keys["hold"])
+        ready = threading.Event()
+
+        def on_token(sample: zenoh.Sample) -> None:  # a Zenoh thread: note it, nothing else
+            if sample.kind == zenoh.SampleKind.PUT:
+                ready.set()
+
         deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if self.matched and self._hold.matching_status.matching:
-                log.info("Subscriber present on '%s' and '%s'", self.keys["gesture"], self.keys["hold"])
-                return True
-            time.sleep(0.02)
-        log.warning("No subscriber on '%s' after %.0f s; starting anyway", self.keys["gesture"], timeout)
+        with self.session.liveliness().declare_subscriber(ready_key, on_token, history=True):
+            while time.monotonic() < deadline:
+                if ready.is_set() and self.matched and self._hold.matching_status.matching:
+                    log.info("Controller ready and subscribed to '%s' and '%s'", self.keys["gesture"],
+                             self.keys["hold"])
+                    return True
+                time.sleep(0.02)
+        log.warning("No ready controller subscribed to '%s' after %.0f s (token seen: %s); starting anyway",
+                    self.keys["gesture"], timeout, ready.is_set())
         return False

@@ -54,6 +54,9 @@ def test_gestures_heartbeats_and_liveliness_reach_the_controller_in_either_start
             print(f"{order}: {published} gestures published")
             assert wait_until(lambda: len([r for r in cell.logged("input") if r["origin"] == "gesture"])
                               == published, 10)
+            # every gesture taken as it came: none refused as stale (the controller's loop ran when it arrived)
+            refused = [r["reason"] for r in cell.logged("event") if r["event"] == "rejected"]
+            assert not [why for why in refused if why.startswith("stale")], refused
             assert [r["alive"] for r in cell.logged("liveliness") if r["station"] == "s1"][:1] == [True]
             assert wait_until(lambda: (cell.controller_status(monitor) or {}).get("counters", {})
                               .get("heartbeats", 0) > 0, 10)
@@ -118,6 +121,8 @@ def test_no_role_can_write_a_key_that_is_not_its_own(tmp_path):
                         declared.append(_answering(session, wire.station_key(CELL, station, "status"), "forged", user))
                 if user != "controller":
                     declared.append(_answering(session, wire.cobot_key(CELL, COBOT, "status"), "forged", user))
+                    # the controller's readiness: a station that forged it would make runtimes send into the void
+                    declared.append(session.liveliness().declare_token(wire.cobot_key(CELL, COBOT, wire.READY)))
                 if user == "edge-s1":  # the controls for tokens and queryables: a station's own do arrive
                     declared.append(session.liveliness().declare_token(wire.station_key(CELL, "s1", "alive")))
                     declared.append(_answering(session, wire.station_key(CELL, "s1", "status"), "genuine", user))
@@ -131,7 +136,8 @@ def test_no_role_can_write_a_key_that_is_not_its_own(tmp_path):
             assert [r for r in replies if "forged" in r] == []
             assert {"genuine": "edge-s1"} in replies and any(r.get("component") == "controller" for r in replies)
             alive = wire.station_key(CELL, "s1", "alive")
-            assert wait_until(lambda: _tokens(monitor) == [alive], 5), _tokens(monitor)
+            ready = wire.cobot_key(CELL, COBOT, wire.READY)  # the real controller's, once: no forged twin
+            assert wait_until(lambda: _tokens(monitor) == [ready, alive], 5), _tokens(monitor)
             for session in sessions:
                 session.close()
         # the controller saw only the genuine (and, as messages, malformed) control puts on the keys it reads
@@ -143,4 +149,6 @@ def test_no_role_can_write_a_key_that_is_not_its_own(tmp_path):
     missing = [(u, k) for k, owners in owned.items() for u in PASSWORDS
                if u not in owners and (u, "Put", k) not in denied]
     assert missing == [], f"refusals the router did not log: {missing[:5]}"
+    ready = wire.cobot_key(CELL, COBOT, wire.READY)
+    assert {(u, "Declare/Undeclare Liveliness Token", ready) for u in PASSWORDS if u != "controller"} <= denied
     print(f"forgery matrix: {forged} forged puts by {len(PASSWORDS)} roles, 0 delivered; {genuine} genuine delivered")

@@ -43,12 +43,13 @@ def test_replayed_sequence_publishes_exactly_what_detect_writes(model, sequence,
         inbox = bus.BoundedInbox(maxsize=100_000)
         # the gesture key and the hold lane (a recognised CROSS travels on .../hold): one stream of events together
         with session.declare_subscriber(wire.stations_key("c1", "gesture"), inbox), \
-                session.declare_subscriber(wire.stations_key("c1", "hold"), inbox):
+                session.declare_subscriber(wire.stations_key("c1", "hold"), inbox), \
+                session.liveliness().declare_token(wire.cobot_key("c1", "arm1", wire.READY)):  # as a controller
             r = cli("run", "--source", "replay", "--input", sequence / "sequences" / "1.txt", "--speed", "0",
                     "--cell", "c1", "--station", "s1", "--model", model, "--connect", ep,
                     "--wait-for-subscriber", "20")
             assert r.returncode == 0, r.stderr
-            assert "Subscriber present" in r.stderr  # the replay started only once this process was listening
+            assert "Controller ready and subscribed" in r.stderr  # the replay started only once this process was listening
             time.sleep(0.5)  # the last events still in flight
             got = sorted((wire.decode_hold(payload, key) for key, payload, _ in inbox.drain()), key=lambda e: e.seq)
     assert inbox.drops == 0

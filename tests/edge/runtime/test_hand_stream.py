@@ -21,8 +21,11 @@ def _run(tiny_model, sequence, hand: bool, speed: float):
     frames = bus.BoundedInbox(maxsize=4096)
     with bus.open_session(bus.ZenohConfig(connect=[ep])) as other, \
             other.declare_subscriber(wire.station_key("c1", "s1", "hand"), frames), \
-            other.declare_subscriber(wire.station_key("c1", "s1", "gesture"), bus.BoundedInbox()):
-        # the gesture subscriber lets the runtime wait for us (wait_for_subscriber) before its first frame
+            other.declare_subscriber(wire.station_key("c1", "s1", "gesture"), bus.BoundedInbox()), \
+            other.declare_subscriber(wire.station_key("c1", "s1", "hold"), bus.BoundedInbox()), \
+            other.liveliness().declare_token(wire.cobot_key("c1", "arm1", wire.READY)):
+        # a controller's subscribers and readiness token let the runtime wait for us (wait_for_subscriber) before its
+        # first frame
         result = []
         worker = threading.Thread(target=lambda: result.append(run(cfg, threading.Event())))
         worker.start()

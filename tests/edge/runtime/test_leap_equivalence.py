@@ -75,11 +75,12 @@ def test_leap_through_the_double_publishes_what_detect_finds(mode, hand, which, 
         inbox = bus.BoundedInbox(maxsize=100_000)
         # the gesture key and the hold lane (a recognised CROSS travels on .../hold): one stream of events together
         with session.declare_subscriber(wire.stations_key("c1", "gesture"), inbox), \
-                session.declare_subscriber(wire.stations_key("c1", "hold"), inbox):
+                session.declare_subscriber(wire.stations_key("c1", "hold"), inbox), \
+                session.liveliness().declare_token(wire.cobot_key("c1", "arm1", wire.READY)):  # as a controller
             r = cli("run", "--config", config, "--cell", "c1", "--station", "s1", "--model", model, "--connect", ep,
                     "--wait-for-subscriber", "20", env=env)
             assert r.returncode == 0, r.stderr[-3000:]
-            assert "Subscriber present" in r.stderr and f"tracking mode={mode}" in r.stderr
+            assert "Controller ready and subscribed" in r.stderr and f"tracking mode={mode}" in r.stderr
             time.sleep(0.5)  # the last events still in flight
             got = [wire.decode_hold(payload, key) for key, payload, _ in inbox.drain()]
     assert f"{len(seq)} sensor frames" in r.stdout and "0 dropped" in r.stdout
