@@ -8,6 +8,8 @@ and queues it, so a slow loop drops the oldest frames (counted) instead of falli
 A lost device or connection queues the "no sensor" marker: the loop resets (an open gesture is closed, never left
 hanging) and its status says so until frames come again, which is all a reconnection needs. One hand is followed by
 its tracking id until it leaves; the frame it leaves in is "no hand", so two hands are never blended in one window.
+A frame where the tracker lost the hand (metres away, or a jump no hand makes) is queued as the service sent it:
+the loop drops such glitches for every source alike (edge.glitch) and counts them in its status.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
-"""The live loop: source -> resample to the model's rate -> recognizer (ring, features, ONNX Runtime, the shared
-decoder) -> Zenoh. One thread does all of it, in order, so a frame's fate never depends on thread scheduling; Zenoh's
-own threads only ever copy bytes.
+"""The live loop: source -> drop tracking glitches (edge.glitch) -> resample to the model's rate -> recognizer (ring,
+features, ONNX Runtime, the shared decoder) -> Zenoh. One thread does all of it, in order, so a frame's fate never
+depends on thread scheduling; Zenoh's own threads only ever copy bytes.
 
     cfg = load_config("deploy/edge-s1.toml", {"source.type": "replay", "source.input": "data/.../1.txt"})
     result = run(cfg)          # returns when the source ends or on Ctrl-C, after undeclaring everything
@@ -25,7 +25,7 @@ import numpy as np
 from edge import frames, glitch, vocabulary, wire
 from edge.decoder import DecoderEvent
 from edge.errors import InputError
-from edge.model import OnnxModel
+from edge.model import OnnxModel, load_model as load_checked
 from edge.recognizer import Recognizer
 from edge.runtime.base import Sample, Source
 from edge.runtime.config import RuntimeConfig
@@ -74,7 +74,7 @@ def load_model(cfg: RuntimeConfig) -> OnnxModel:
     """The model named by the config; a missing or foreign file is one line naming it."""
     if not cfg.model.is_file():
         raise InputError(cfg.model, "model file not found (set --model, or `model` in the config file)")
-    return OnnxModel(cfg.model, cfg.inference)
+    return load_checked(cfg.model, cfg.inference)  # an int8 file that fails its probe here: the fp32 beside it
 
 
 def run(cfg: RuntimeConfig, stop: threading.Event | None = None, model: OnnxModel | None = None,
@@ -84,6 +84,7 @@ def run(cfg: RuntimeConfig, stop: threading.Event | None = None, model: OnnxMode
     source = source or open_source(cfg.source, max_gap_s=cfg.resample.max_gap_ms / 1e3)
     with source, StationBus(cfg.zenoh, cfg.cell, cfg.station, cfg.publish) as station, \
             pinned_thread(cfg.inference_cpu):
+        station.model_check = model.check.short() if model.check else None
         station.wait_for_subscriber()
         return Loop(cfg, model, source, station).run(stop or threading.Event())
 
@@ -270,7 +271,8 @@ class Loop:
         self._status_at = time.monotonic()
         self.station.set_status(wire.StatusReply(
             component="edge", cell=self.cfg.cell, id=self.cfg.station, uptime_s=self._status_at - self.started,
-            model_id=self.contract.model_id, model_sha256=self.model.sha256, counters=self._counters(),
+            model_id=self.contract.model_id, model_sha256=self.model.sha256, model_check=self.station.model_check,
+            counters=self._counters(),
             latency_ms=self.timer.recent_ms(), warnings=self.station.warnings(),
         ))
 

@@ -43,3 +43,17 @@ def test_a_wrong_model_file_is_one_line(tmp_path):
     r = run("detect", folder, "--model", tmp_path / "bad.onnx", "--out", tmp_path / "s.txt")
     assert r.returncode == 2 and "bad.onnx: not a loadable ONNX model" in r.stderr and "Traceback" not in r.stderr
     assert not (tmp_path / "s.txt").exists()
+
+
+def test_a_sequence_that_is_mostly_glitches_is_refused_in_one_line(tiny, tmp_path):
+    """A tracker's glitch is dropped; a file where a third of the frames are a hand 20 m away is not a recording."""
+    _, model, _ = tiny
+    folder = _folder(tmp_path / "set")
+    frames = shrec.read_sequence(folder / "sequences" / "2.txt")
+    frames[::3, :, 1] += 20.0
+    shrec.write_sequence(folder / "sequences" / "2.txt", frames)
+    r = run("detect", folder, "--model", model, "--out", tmp_path / "s.txt")
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    assert r.stderr.strip().splitlines()[-1].endswith(
+        "2.txt:1: 30 of 90 frames with a hand are tracking glitches, more than 5%: not a recording of a hand "
+        "(first: palm 17.8 m from the sensor (reach 3 m))"), r.stderr
