@@ -11,13 +11,14 @@ optional keyboard fallback. One pydantic model, from the [display] table of a TO
     config_file = "deploy/zenoh/monitor-client.json5"   # the read-only monitor role on the secured router
     [display.keyboard]
     enabled = false
+    # token = "..."                # the keyboard's login; unset: a fresh one each start, printed in the page's URL
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from pydantic import Field
+from pydantic import Field, SecretStr
 
 from edge import wire
 from edge.bus import ZenohConfig
@@ -27,11 +28,19 @@ from edge.runtime.config import DEFAULT_MODEL
 
 
 class KeyboardFallbackConfig(Config):
-    """The published keyboard baseline, from the page. Its commands go on gesturelink/<cell>/<station>/keys, the
-    keyboard role's key, through the controller's usual checks; never on the cobot's command key."""
+    """The published keyboard baseline, from the page. Its commands go on gesturelink/<cell>/<station>/keys (a hold
+    on the hold lane, .../hold), the keyboard role's keys, through the controller's usual checks; never on the
+    cobot's command key. Safety: the page can move the arm, so only a same-origin JSON POST with the token is taken
+    (no other web page, no DNS rebinding), and only for the stations the keyboard's credentials are bound to."""
 
     enabled: bool = Field(False, description="off by default: a display only shows; turn on where a station has no "
                                              "keyboard of its own")
+    token: SecretStr | None = Field(None, min_length=16, description="the login every key needs (sent as "
+                                    "'Authorization: Bearer ...'); None: a random one at each start, printed with the "
+                                    "page's URL (#token=...)")
+    hosts: list[str] = Field(default_factory=list, description="HOST:PORT names the page may be reached by, besides "
+                             "the address it serves on (and loopback's names when that is loopback): a request for "
+                             "any other Host is refused (DNS rebinding)")
     zenoh: ZenohConfig | None = Field(None, description="its own session, with the keyboard role's credentials on a "
                                                         "secured router (None: the display's own connection flags)")
 
@@ -52,6 +61,8 @@ class DisplayConfig(Config):
     heartbeat_silent_s: float = Field(0.25, gt=0, description="a station heartbeat older than this is shown as "
                                                               "silent, s (the controller's deadman limit)")
     events_kept: int = Field(40, ge=1, le=1000, description="recent controller events listed on the page")
+    max_streams: int = Field(16, ge=1, le=1000, description="pages streaming at once (each costs a snapshot "
+                             "push_hz times a second); one more is refused with 503 and says this limit")
 
     def controller(self) -> ControllerConfig:
         return load(ControllerConfig, self.controller_config, section="controller") if self.controller_config \

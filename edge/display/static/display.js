@@ -157,10 +157,21 @@ function stationCard(sid) {
   return card;
 }
 
+// The keyboard's login: the token from the URL the display printed (#token=...), kept for this tab only and taken
+// out of the address bar; asked for once when the page was opened without it.
+function keyToken(ask = true) {
+  const given = new URLSearchParams(location.hash.slice(1)).get("token");
+  if (given) { sessionStorage.setItem("gesturelink-token", given); history.replaceState(null, "", location.pathname + location.search); }
+  let token = sessionStorage.getItem("gesturelink-token");
+  if (!token && ask) { token = prompt("The display's keyboard token (printed when the display started):") || ""; if (token) sessionStorage.setItem("gesturelink-token", token); }
+  return token;
+}
+
 async function press(sid, key, card) {
-  const r = await fetch("/api/keys", {method: "POST", headers: {"Content-Type": "application/json"}, body: JSON.stringify({station: sid, key})});
+  const r = await fetch("/api/keys", {method: "POST", headers: {"Content-Type": "application/json", "Authorization": `Bearer ${keyToken()}`}, body: JSON.stringify({station: sid, key})});
   const body = await r.json();
-  card.querySelector(".keyline").textContent = body.line || body.error;
+  if (r.status === 401) sessionStorage.removeItem("gesturelink-token");  // asked again on the next key
+  card.querySelector(".keyline").textContent = body.sent === false && body.error ? `refused: ${body.error}` : body.line || body.error;
 }
 
 function showStation(sid, st) {
@@ -229,6 +240,7 @@ function legend() {
 
 async function main() {
   CONFIG = await (await fetch("/api/config")).json();
+  if (CONFIG.keyboard) keyToken(false);  // first: the token leaves the address bar at once
   for (const sid of CONFIG.stations) if (!onlyStation || sid === onlyStation) stationCard(sid);
   legend();
   const link = document.getElementById("link");

@@ -44,3 +44,37 @@ def test_no_other_command_loads_the_display_packages():
     r = subprocess.run([sys.executable, "-c", CODE], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == ""
+
+
+def test_sigint_with_a_browser_connected_exits_at_once(tmp_path):
+    """A page streaming (an SSE client connected) must not keep `gesturelink display` up after Ctrl-C."""
+    import json
+    import signal
+    import threading
+    import time
+    import urllib.request
+
+    from tests.edge.netutil import endpoint, free_port, listening, wait_until
+
+    port = free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "edge.cli", "display", "--bind", f"127.0.0.1:{port}",
+                             "--keyboard", "--connect", endpoint()], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    try:
+        lines: list[str] = []
+        threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True).start()
+        # the keyboard's login is printed at start, in the URL's fragment
+        assert wait_until(lambda: any(f"display: http://127.0.0.1:{port}/#token=" in ln for ln in lines), 30), lines
+        assert wait_until(lambda: listening(f"tcp/127.0.0.1:{port}"), 20)  # uvicorn listens on the bound socket
+        stream = urllib.request.urlopen(f"http://127.0.0.1:{port}/api/stream", timeout=10)
+        assert json.loads(stream.readline()[6:])["cell"] == "cell1"
+        assert wait_until(lambda: stream.readline().startswith(b"data: "), 5)  # still streaming
+        proc.send_signal(signal.SIGINT)
+        t0 = time.monotonic()
+        rc = proc.wait(15)  # safety of the rig: a display that hangs is killed by the demo after 20 s
+        assert rc in (0, 130) and time.monotonic() - t0 < 10, proc.stdout.read()
+        stream.close()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()

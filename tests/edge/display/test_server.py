@@ -23,7 +23,8 @@ def display(request):
     ep = endpoint()
     port = free_port()
     keyboard = getattr(request, "param", False)
-    cfg = DisplayConfig(port=port, zenoh=bus.ZenohConfig(connect=[ep]), keyboard={"enabled": keyboard})
+    cfg = DisplayConfig(port=port, zenoh=bus.ZenohConfig(connect=[ep]), keyboard={"enabled": keyboard,
+                                                                                  "token": TOKEN})
     stop = threading.Event()
     with bus.open_session(bus.ZenohConfig(listen=[ep])) as session:
         worker = threading.Thread(target=serve, args=(cfg,), kwargs={"echo": lambda line: None, "stop": stop})
@@ -46,8 +47,12 @@ def _get(url):
         return None
 
 
+TOKEN = "display-test-token-0123"
+
+
 def _post(url, body):
-    req = urllib.request.Request(url, json.dumps(body).encode(), {"Content-Type": "application/json"})
+    req = urllib.request.Request(url, json.dumps(body).encode(), {"Content-Type": "application/json",
+                                                                  "Authorization": f"Bearer {TOKEN}"})
     try:
         with urllib.request.urlopen(req, timeout=5) as r:
             return r.status, json.loads(r.read())
