@@ -88,6 +88,13 @@ class Cell:
         self._seq = 0
 
     def __enter__(self) -> "Cell":
+        try:
+            return self._start()
+        except BaseException:  # a process that died, a timeout, Ctrl-C: stop whatever was started, then say why
+            self.__exit__(None, None, None)
+            raise
+
+    def _start(self) -> "Cell":
         self.out.mkdir(parents=True, exist_ok=True)
         kids = self.kids = self.stack.enter_context(Children(self.out / "logs"))
         port = free_port()
@@ -114,7 +121,7 @@ class Cell:
         return self
 
     def __exit__(self, *exc: Any) -> None:
-        if self.runtime.proc.poll() is None:
+        if getattr(self, "runtime", None) is not None and self.runtime.proc.poll() is None:
             os.kill(self.runtime.proc.pid, signal.SIGCONT)  # a stopped process cannot handle the SIGINT that stops it
         self.stack.close()
 

@@ -84,6 +84,7 @@ def drill_freeze(
     Example: gesturelink drill freeze --trials 10 --json runs/drill-freeze.json
     """
     from edge import drill
+    from edge.cell import sim  # noqa: F401  the cell extra (its controller's), checked before any process starts
 
     _interrupt_on_stop()
     result = drill.freeze(trials, out, seed, echo=typer.echo)
@@ -105,6 +106,7 @@ def drill_flood(
     Example: gesturelink drill flood --holds 12 --flood 10000 --json runs/drill-flood.json
     """
     from edge import drill
+    from edge.cell import sim  # noqa: F401  the cell extra (its controller's), checked before any process starts
 
     _interrupt_on_stop()
     result = drill.flood(holds, flood, out, flooded, echo=typer.echo)

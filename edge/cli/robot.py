@@ -45,6 +45,7 @@ def controller(
     """
     cfg = _controller_config(config, {"cell": cell, "cobot": cobot, "robot.gui": gui,
                                       **_bus_flags(mode, connect, listen, zenoh_config, zenoh_cfg)})
+    from edge.cell import sim  # noqa: F401  the cell extra, checked before the controller joins the bus
     from edge.controller.service import serve  # after the config: a config error needs no physics engine
 
     _interrupt_on_stop()

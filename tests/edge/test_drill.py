@@ -6,7 +6,12 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
+import subprocess
+import sys
+import threading
+from pathlib import Path
 
 from edge import drill
 from edge.demo.processes import wait_for_port
@@ -55,3 +60,58 @@ def test_router_killed_mid_task_holds_the_arm_and_nothing_from_the_outage_runs_l
         assert lost_seq not in inputs and seq in inputs
         assert os.kill(cell.runtime.proc.pid, 0) is None  # the runtime reconnected by itself and still runs
         cell.kids.check()
+
+
+def _drill(tmp_path, env=None):
+    return subprocess.Popen([sys.executable, "-m", "edge.cli", "drill", "freeze", "--trials", "1", "--out",
+                             str(tmp_path / "drill")], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, **(env or {})})
+
+
+def _gone(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    return Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0] == "Z"  # exited, not yet reaped
+
+
+def _without_the_cell_extra(tmp_path) -> dict[str, str]:
+    """An environment whose pybullet import fails as it does on a box without the cell extra."""
+    shadow = tmp_path / "no-cell-extra"
+    shadow.mkdir(exist_ok=True)
+    (shadow / "pybullet.py").write_text("raise ModuleNotFoundError(\"No module named 'pybullet'\", name='pybullet')\n")
+    return {"PYTHONPATH": f"{shadow}:{os.environ.get('PYTHONPATH', '')}"}
+
+
+def test_the_controller_without_the_cell_extra_says_so_before_joining_the_bus(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "edge.cli", "controller", "--listen", "tcp/127.0.0.1:0"],
+                       capture_output=True, text=True, timeout=60, env={**os.environ, **_without_the_cell_extra(tmp_path)})
+    assert r.returncode == 2 and "needs the cell extra" in r.stderr and "Traceback" not in r.stderr, r.stderr
+    assert "Opening Zenoh session" not in r.stderr
+
+
+def test_drill_without_the_cell_extra_says_so_starts_nothing_and_exits(tmp_path):
+    proc = _drill(tmp_path, _without_the_cell_extra(tmp_path))
+    try:
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 2 and "needs the cell extra" in err and "Traceback" not in err, err
+    assert "Started" not in err  # checked before any process or session: nothing to leave behind
+
+
+def test_sigint_while_the_drill_starts_its_cell_stops_every_process_and_exits(tmp_path):
+    proc = _drill(tmp_path)
+    err: list[str] = []
+    threading.Thread(target=lambda: err.extend(proc.stderr), daemon=True).start()
+    try:
+        assert wait_until(lambda: any("Started runtime" in ln for ln in err), 60), err
+        pids = [int(m) for ln in err for m in re.findall(r"Started \w+ \(pid (\d+)\)", ln)]
+        assert len(pids) == 3  # router, controller, runtime
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(30) != 0
+        assert wait_until(lambda: all(_gone(p) for p in pids), 10), [p for p in pids if not _gone(p)]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
