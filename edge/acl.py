@@ -1,6 +1,7 @@
 """The router's access control, generated from one description of the cell: which stations and cobots it has.
 
-    gesturelink deploy acl --cell cell1 --stations s1,s2 --cobot arm1 --out deploy/zenoh/router.json5
+    gesturelink deploy cell deploy/cell.toml --out deploy --prefix /etc/gesturelink   # with everything else
+    gesturelink deploy acl --cell cell1 --stations s1,s2 --cobot arm1 --out router.json5   # the router's file alone
 
 Roles, and the Zenoh user name each client proves (transport/auth/usrpwd):
 
@@ -33,8 +34,8 @@ from typing import Any
 from pydantic import Field, field_validator
 
 from edge import wire
+from edge.cellspec import CellId, CellSpec, CobotId, StationId
 from edge.config import Config
-from edge.errors import GesturelinkError
 
 ETC = "/etc/gesturelink"
 # What each station key is: the keyboard's commands, the runtime's token and queryable, the hold lane both inputs
@@ -55,46 +56,38 @@ LEARNS = ["declare_subscriber", "declare_liveliness_subscriber", "liveliness_que
 WATCHES = ["declare_liveliness_subscriber", "liveliness_query"]  # ingress: a station asking for the readiness token
 
 
-class CellSpec(Config):
-    """One cell: its id, its stations and cobots, and where the router listens and finds its secrets."""
+class RouterCell(Config):
+    """The router's view of a cell: its id, its stations and cobots, and where the router listens and finds its
+    secrets. `of` derives it from the cell spec (edge.cellspec); `deploy acl` builds it from flags."""
 
-    cell: str = Field(description="cell id: the second chunk of every key")
-    stations: list[str] = Field(min_length=1, description="station ids; each gets an edge-<id> and keyboard-<id> user")
-    cobots: list[str] = Field(default_factory=lambda: ["arm1"], min_length=1, description="cobot ids")
+    cell: CellId = Field(description="cell id: the second chunk of every key")
+    stations: list[StationId] = Field(min_length=1, description="station ids; each gets an edge-<id> and "
+                                                                "keyboard-<id> user")
+    cobots: list[CobotId] = Field(default_factory=lambda: ["arm1"], min_length=1, description="cobot ids")
     listen: str = Field("tls/0.0.0.0:7447", description="the router's endpoint: mutual TLS on every link")
     tls_dir: str = Field(f"{ETC}/tls", description="router.key, router.crt and the cell's ca.crt")
     users_file: str = Field(f"{ETC}/zenoh-users.txt", description="'user:password' lines, readable by zenohd only")
-
-    @field_validator("cell")
-    @classmethod
-    def _cell(cls, v: str) -> str:
-        return _checked(wire.check_id, v, "cell")
 
     @field_validator("stations")
     @classmethod
     def _stations(cls, v: list[str]) -> list[str]:
         if len(set(v)) != len(v):
             raise ValueError("a station is named twice")
-        return [_checked(wire.check_station, s) for s in v]
+        return v
 
-    @field_validator("cobots")
     @classmethod
-    def _cobots(cls, v: list[str]) -> list[str]:
-        return [_checked(wire.check_id, c, "cobot") for c in v]
-
-
-def _checked(check, value: str, *what: str) -> str:
-    try:
-        return check(value, *what)
-    except GesturelinkError as e:
-        raise ValueError(str(e)) from None
+    def of(cls, spec: CellSpec, etc: str = ETC) -> RouterCell:
+        """The router of `spec`, its secrets under `etc` (on a plant /etc/gesturelink)."""
+        return cls(cell=spec.cell, stations=list(spec.stations), cobots=spec.cobots,
+                   listen=f"tls/{spec.router.bind}:{spec.router.port}", tls_dir=f"{etc}/tls",
+                   users_file=f"{etc}/zenoh-users.txt")
 
 
 def _rule(rid: str, flow: str, messages: list[str], keys: list[str]) -> dict[str, Any]:
     return {"id": rid, "messages": messages, "flows": [flow], "permission": "allow", "key_exprs": keys}
 
 
-def access_control(spec: CellSpec) -> dict[str, Any]:
+def access_control(spec: RouterCell) -> dict[str, Any]:
     """The `access_control` section: deny by default, each role allowed exactly what it needs."""
     root = f"{wire.ROOT}/{spec.cell}"
     cell_tree = [f"{root}/**"]
@@ -147,12 +140,12 @@ def access_control(spec: CellSpec) -> dict[str, Any]:
             "policies": policies}
 
 
-def users(spec: CellSpec) -> list[str]:
+def users(spec: RouterCell) -> list[str]:
     """Every user name the access control knows, in the order it names them."""
     return [u for s in spec.stations for u in (f"edge-{s}", f"keyboard-{s}")] + ["controller", "monitor"]
 
 
-def router_config(spec: CellSpec) -> dict[str, Any]:
+def router_config(spec: RouterCell) -> dict[str, Any]:
     """The whole zenohd config for the cell's router."""
     return {
         "mode": "router",
@@ -172,15 +165,15 @@ def router_config(spec: CellSpec) -> dict[str, Any]:
     }
 
 
-def render(spec: CellSpec) -> str:
-    """router.json5 as shipped: a header saying how it was made, then the config (JSON is JSON5)."""
+def render(spec: RouterCell, made_by: str | None = None, etc: str = ETC) -> str:
+    """router.json5: a header saying how it was made (`made_by`: the command), then the config (JSON is JSON5)."""
+    made_by = made_by or (f"gesturelink deploy acl --cell {spec.cell} --stations {','.join(spec.stations)} "
+                          f"--cobot {','.join(spec.cobots)} --out router.json5")
     head = [
         f"// zenohd 1.10.2 (pinned to the eclipse-zenoh Python binding) for cell {spec.cell}:",
-        f"//   zenohd -c {ETC}/zenoh/router.json5",
+        f"//   zenohd -c {etc}/zenoh/router.json5",
         "// GENERATED: do not edit by hand. Regenerate from the cell's description with",
-        f"//   gesturelink deploy acl --cell {spec.cell} --stations {','.join(spec.stations)} "
-        f"--cobot {','.join(spec.cobots)} --out router.json5",
-        "// (tests/deploy checks that the shipped file is exactly what that command writes).",
+        f"//   {made_by}",
         "// Every link is mutual TLS; every client also proves a user name and password (one 'user:password' line per",
         f"// client in {spec.users_file}, readable by the zenohd user only); access control denies by default and",
         f"// allows each role only its own keys. Users: {', '.join(users(spec))}.",

@@ -78,7 +78,7 @@ def router_sans(names: list[str]) -> list[str]:
     return out
 
 
-def make_cell(spec: acl.CellSpec, root: Path, router_names: list[str], passwords: dict[str, str] | None = None,
+def make_cell(spec: acl.RouterCell, root: Path, router_names: list[str], passwords: dict[str, str] | None = None,
               force: bool = False) -> dict[str, Path]:
     """ROOT/tls: the CA, router.{key,crt}, <user>.{key,crt} for every user of the cell; ROOT/zenoh-users.txt (mode
     0600, a random password per user unless given). Refuses to replace an existing CA unless `force`."""

@@ -1,6 +1,7 @@
-"""What a plant installs and drills: deploy acl, deploy certs, router, drill freeze|flood.
+"""What a plant installs and drills: deploy cell (and its parts, deploy acl and deploy certs), router, drill
+freeze|flood.
 
-    gesturelink deploy certs --cell cell1 --stations s1,s2 --router-name cell1-router.plant.example --out /etc/gesturelink
+    gesturelink deploy cell deploy/cell.toml --out runs/etc --prefix /etc/gesturelink
 """
 
 from __future__ import annotations
@@ -14,9 +15,39 @@ import typer
 from edge.cli.common import _ZENOH_CFG, _ZENOH_CONFIG, _csv, _interrupt_on_stop, app
 
 
-deploy_app = typer.Typer(no_args_is_help=True, help="What a plant installs: the router's access control, the "
-                                                    "cell's certificates and password file.")
+deploy_app = typer.Typer(no_args_is_help=True, help="What a plant installs, from the cell spec: the certificates, "
+                                                    "the router's access control and password file, every "
+                                                    "process's config.")
 app.add_typer(deploy_app, name="deploy")
+
+
+@deploy_app.command("cell")
+def deploy_cell(
+    spec: Path = typer.Argument(..., help="the cell spec (TOML), e.g. deploy/cell.toml"),
+    out: Path = typer.Option(..., "--out", help="folder to write the cell's files into"),
+    prefix: Optional[str] = typer.Option(None, "--prefix", help="where the files will be installed (on a plant "
+                                         "/etc/gesturelink): the Zenoh configs name their certificates there "
+                                         "(default: OUT itself, for a cell run from OUT)"),
+    no_secrets: bool = typer.Option(False, "--no-secrets", help="the configs alone: no CA, certificates or password "
+                                    "file, a placeholder password in each client config (what deploy/ ships)"),
+    force: bool = typer.Option(False, "--force", help="replace a CA already in OUT/tls (and every certificate and "
+                               "password)"),
+) -> None:
+    """Everything a plant installs, from the cell spec alone: OUT/cell.toml (the spec, which every process reads),
+    the CA and every user's certificate (OUT/tls), the router's password file and config with its access control
+    (OUT/zenoh-users.txt, OUT/zenoh/router.json5), and one config per process: controller.toml,
+    edge-<station>.toml, keyboard-<station>.toml, display.toml, each with its Zenoh client config
+    (OUT/zenoh/<user>.json5: the router's name, the user's certificate, key and password).
+
+    Example: gesturelink deploy cell deploy/cell.toml --out runs/etc --prefix /etc/gesturelink
+    """
+    from edge import deploy
+
+    cell, text = deploy.read_spec(spec)
+    made_by = f"gesturelink deploy cell {deploy.SPEC_NAME} --out DIR" + (f" --prefix {prefix}" if prefix else "")
+    written = deploy.write(cell, text, out, prefix, secrets=not no_secrets, force=force, made_by=made_by)
+    typer.echo(f"{out}: cell {cell.cell}, {len(written.files)} files; users "
+               f"{', '.join(written.users)}; router at tls/{cell.router.name}:{cell.router.port}")
 
 
 @deploy_app.command("acl")
@@ -34,7 +65,7 @@ def deploy_acl(
     from edge import acl
     from edge.config import load
 
-    spec = load(acl.CellSpec, None, {"cell": cell, "stations": _csv(stations), "cobots": _csv(cobot)})
+    spec = load(acl.RouterCell, None, {"cell": cell, "stations": _csv(stations), "cobots": _csv(cobot)})
     text = acl.render(spec)
     if out is None:
         typer.echo(text, nl=False)
@@ -62,7 +93,7 @@ def deploy_certs(
     from edge import acl, certs
     from edge.config import load
 
-    spec = load(acl.CellSpec, None, {"cell": cell, "stations": _csv(stations), "cobots": _csv(cobot)})
+    spec = load(acl.RouterCell, None, {"cell": cell, "stations": _csv(stations), "cobots": _csv(cobot)})
     files = certs.make_cell(spec, out, router_name, force=force)
     for name, path in files.items():
         typer.echo(f"{name:<12} {path}")

@@ -1,6 +1,6 @@
 """The controller's configuration: the command grammar and the service around it, one pydantic model each.
 
-    # controller.toml
+    # controller.toml (or cell_spec = "cell.toml": the cell, grammar and zones from the cell spec)
     cell = "cell1"
     cobot = "arm1"
     [grammar]
@@ -17,80 +17,23 @@
 
 from __future__ import annotations
 
-from pydantic import Field, ValidationInfo, field_validator, model_validator
+from pathlib import Path
+from typing import Any
 
-from edge import vocabulary, wire
+from pydantic import Field, ValidationInfo, field_validator
+
+from edge import wire
 from edge.bus import ZenohConfig
 from edge.cell.config import SimCellConfig
-from edge.config import Config
+from edge.cellspec import CellSpec, FromCellSpec, GrammarConfig, one_of
 from edge.errors import GesturelinkError
 
+__all__ = ["ControllerConfig", "GrammarConfig"]  # the grammar's model lives with the cell spec, which holds it
 
 
-class GrammarConfig(Config):
-    """Which gesture means what, and the safety limits on when an event may still be executed."""
-
-    tools: dict[str, int] = Field(
-        default_factory=lambda: {"ONE": 1, "TWO": 2, "THREE": 3, "FOUR": 4},
-        description="gesture -> tool number (1-4) it selects; a selection alone never moves the arm")
-    fetch: str = Field("GRAB", description="gesture that fetches the selected tool to the station that asked")
-    give_back: str = Field("EXPAND", description="gesture that returns the tool at the asking station to its slot")
-    cancel: str = Field("DENY", description="gesture that cancels the station's pending selection (or, with none, "
-                                            "its newest task that has not started)")
-    hold: str = Field("CROSS", description="gesture that holds the cobot (software protective stop); never refused")
-    resume: str = Field("OK", description="gesture that resumes after a hold the same station made")
-    selection_timeout_s: float = Field(
-        6.0, gt=0, le=60,
-        description="a selection not followed by the fetch gesture within this time expires, s: an old selection "
-                    "must not turn a later, unrelated GRAB into a fetch")
-    max_age_ms: float = Field(
-        500.0, gt=0, le=10_000,
-        description="an event older than this on arrival (publication time vs the controller's clock) is never "
-                    "executed, ms: the operator may have moved on. Needs the edge box and controller clocks in sync "
-                    "(NTP) to well within this")
-    max_queue: int = Field(4, ge=1, le=32, description="tasks waiting behind the running one; more are rejected")
-    dedup_window: int = Field(1024, ge=16, le=1_000_000, description="sequence numbers remembered per station and origin to refuse "
-                                                       "a duplicate")
-    deadman_ms: float = Field(
-        250.0, ge=50, le=10_000,
-        description="a station whose heartbeat has been silent (or has reported no sensor) for longer than this has "
-                    "its running task held, ms. Safety: this bounds how long the arm keeps moving for a station "
-                    "whose edge box froze; keep it several heartbeat periods (50 ms) long so one lost heartbeat never "
-                    "holds the arm")
-
-    @field_validator("tools")
-    @classmethod
-    def _tools(cls, v: dict[str, int]) -> dict[str, int]:
-        for name, tool in v.items():
-            vocabulary.check_gesture(name)
-            if tool not in wire.TOOLS:
-                raise ValueError(f"{name} -> tool {tool}: tools are {wire.TOOLS[0]}-{wire.TOOLS[-1]}")
-        return v
-
-    @field_validator("fetch", "give_back", "cancel", "hold", "resume")
-    @classmethod
-    def _known(cls, v: str) -> str:
-        return vocabulary.check_gesture(v)
-
-    @model_validator(mode="after")
-    def _distinct(self) -> GrammarConfig:
-        used = list(self.tools) + [self.fetch, self.give_back, self.cancel, self.hold, self.resume]
-        dupes = sorted({g for g in used if used.count(g) > 1})
-        if dupes:
-            raise ValueError(f"gesture(s) {', '.join(dupes)} mean two things")
-        return self
-
-    def meaning(self, label: str) -> str | None:
-        """'select' | 'fetch' | 'return' | 'cancel' | 'hold' | 'resume' for a gesture in the grammar, else None."""
-        if label in self.tools:
-            return "select"
-        actions = {self.fetch: "fetch", self.give_back: "return", self.cancel: "cancel", self.hold: "hold",
-                   self.resume: "resume"}
-        return actions.get(label)
-
-
-class ControllerConfig(Config):
-    """The controller service: which cell and cobot it drives, the grammar, the robot and the transport."""
+class ControllerConfig(FromCellSpec):
+    """The controller service: which cell and cobot it drives, the grammar, the robot and the transport. With a
+    cell spec, the cell, the grammar and the stations' zones are the spec's."""
 
     cell: str = Field("cell1", description="cell id: the second chunk of every key")
     cobot: str = Field("arm1", description="cobot id under gesturelink/<cell>/cobot/<id>/...")
@@ -127,3 +70,8 @@ class ControllerConfig(Config):
         except GesturelinkError as e:
             raise ValueError(str(e)) from None
 
+    @classmethod
+    def spec_facts(cls, spec: CellSpec, data: dict[str, Any]) -> dict[str, Any]:
+        cobot = one_of(spec, Path(data["cell_spec"]), "cobot", data.get("cobot"), spec.cobots)
+        return {"cell": spec.cell, "cobot": cobot, "robot.stations": spec.zones(),
+                **{f"grammar.{k}": v for k, v in spec.grammar.model_dump().items()}}

@@ -19,13 +19,13 @@ import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Iterable, Iterator, TextIO
+from typing import Any, Callable, Iterable, Iterator, TextIO
 
 import zenoh
 from pydantic import Field
 
 from edge import bus, wire
-from edge.config import Config
+from edge.cellspec import CellSpec, FromCellSpec, one_of
 from edge.controller.gate import Selection
 from edge.errors import InputError, read_lines
 
@@ -37,7 +37,10 @@ HELP = "1-4 select, g fetch, e return, d cancel, x hold, o resume"
 MAX_SCRIPT_S = 86_400.0  # a key script spans at most a day
 
 
-class KeyboardConfig(Config):
+class KeyboardConfig(FromCellSpec):
+    """`gesturelink keyboard`. With a cell spec, the cell, the cobot, the selection timeout and the heartbeat period
+    are the spec's, and the station must be one of its stations."""
+
     cell: str = Field("cell1", description="cell id")
     cobot: str = Field("arm1", description="cobot the commands are for")
     station: str = Field("s1", description="the station this keyboard stands at; every command names it")
@@ -52,6 +55,14 @@ class KeyboardConfig(Config):
                             description="stay up this long after the last key, s: the station's liveliness token "
                                         "goes when the keyboard does, and the controller then holds its running task")
     zenoh: bus.ZenohConfig = bus.ZenohConfig()
+
+    @classmethod
+    def spec_facts(cls, spec: CellSpec, data: dict[str, Any]) -> dict[str, Any]:
+        path = Path(data["cell_spec"])
+        return {"cell": spec.cell, "station": one_of(spec, path, "station", data.get("station"), list(spec.stations)),
+                "cobot": one_of(spec, path, "cobot", data.get("cobot"), spec.cobots),
+                "selection_timeout_s": spec.grammar.selection_timeout_s,
+                "heartbeat_period_s": spec.heartbeat_period_ms / 1000}
 
 
 class KeyComposer:

@@ -34,6 +34,7 @@ import zenoh
 
 from edge import bus, wire
 from edge.cell.robot import open_robot
+from edge.cellspec import deadman_problem
 from edge.controller.config import ControllerConfig
 from edge.controller.grammar import Output
 from edge.controller.inbox import BEATS, Inbox, Item
@@ -61,6 +62,8 @@ class ControllerService:
         self.counters: dict[str, int] = {"gestures": 0, "holds": 0, "keys": 0, "heartbeats": 0, "commands": 0, "events": 0,
                                          "late_steps": 0, "malformed_heartbeats": 0}
         self._malformed_logged = 0.0
+        # (station, source) -> (the heartbeat period it promised, ms, what is wrong with the deadman for it, or None)
+        self._periods: dict[tuple[str, str], tuple[str, str | None]] = {}
         self._alog = ActionLog(action_log)
         self._record = Path(record) if record else None
         self.status = bus.PreparedReply(self.keys["status"])
@@ -202,7 +205,21 @@ class ControllerService:
                 self._malformed_logged = time.monotonic()
                 log.warning("ignored malformed heartbeat (%d so far): %s", self.counters["malformed_heartbeats"], e)
             return
+        self._check_period(station, source, hb.period_ms)
         self._publish(self.loop.on_heartbeat(station, hb.sensor != "no_sensor", item.arrival_us, source))
+
+    def _check_period(self, station: str, source: str, period_ms: float) -> None:
+        """The deadman against the period each heartbeat promises: too few periods, and one late heartbeat holds
+        the arm. Said loudly once per station, source and period (and in the status while it lasts)."""
+        who = (station, source)
+        key = f"{period_ms:g}"
+        if self._periods.get(who, (None,))[0] == key:
+            return
+        problem = deadman_problem(self.cfg.grammar.deadman_ms, period_ms)
+        self._periods[who] = (key, problem)
+        if problem:
+            log.warning("DEADMAN TOO SHORT for station %s's %s (heartbeat every %g ms): %s", station, source,
+                        period_ms, problem)
 
     def _input(self, topic: str, key: str, payload: bytes, now_us: int, arrival_us: int | None = None) -> None:
         self.counters["keys" if topic == "keys" else "gestures" if topic == "gesture" else "holds"] += 1
@@ -262,6 +279,7 @@ class ControllerService:
         summary = {**self.counters, "oversize": sum(self.inbox.oversize.values()), **dict(self.loop.grammar.counters)}
         g = self.loop.grammar
         warnings = [f"deadman: {why}" for why in g.silent.values()]
+        warnings += [f"deadman too short for {s}'s {src}: {p}" for (s, src), (_, p) in self._periods.items() if p]
         warnings += [f"held: {why}" for why in g.hold_reasons()]
         reply = wire.StatusReply(component="controller", cell=self.cfg.cell, id=self.cfg.cobot,
                                  uptime_s=time.monotonic() - self._t0, counters=summary,

@@ -81,7 +81,7 @@ def make_view(cfg: DisplayConfig) -> View:
 
     ctrl = cfg.controller()
     view = View(cfg.cell, ctrl.grammar, events=deque(maxlen=cfg.events_kept), no_sensor_s=cfg.no_sensor_s,
-                heartbeat_silent_s=cfg.heartbeat_silent_s, arm_base=tuple(layout(ctrl.robot)["arm_base"]))
+                heartbeat_silent_s=cfg.silent_after_s(), arm_base=tuple(layout(ctrl.robot)["arm_base"]))
     for sid in cfg.stations or list(ctrl.robot.stations):
         view.station(sid)
     return view

@@ -95,7 +95,7 @@ def page_config(cfg: DisplayConfig) -> dict[str, Any]:
     return {"cell": cfg.cell, "cobot": ctrl.cobot, "stations": cfg.stations or list(ctrl.robot.stations),
             "classes": list(vocabulary.CLASSES), "thresholds": thresholds, "model_id": model_id,
             "legend": legend(ctrl.grammar), "layout": layout(ctrl.robot), "keyboard": cfg.keyboard.enabled,
-            "push_hz": cfg.push_hz, "heartbeat_silent_s": cfg.heartbeat_silent_s}
+            "push_hz": cfg.push_hz, "heartbeat_silent_s": cfg.silent_after_s()}
 
 
 def make_app(cfg: DisplayConfig, feed, keyboard=None, guard: KeyGuard | None = None,

@@ -3,7 +3,7 @@ overridden by flags. Everything about the model itself (window, stride, frame ra
 the model file's metadata and is deliberately not configurable here.
 
     [runtime]
-    cell = "c1"
+    cell = "c1"            # or cell_spec = "cell.toml": the cell, hold gesture and heartbeat period from the spec
     station = "s1"
     model = "models/gesture.int8.onnx"
     [runtime.source]
@@ -23,6 +23,7 @@ from pydantic import Field, ValidationError, field_validator
 
 from edge import wire
 from edge.bus import ZenohConfig
+from edge.cellspec import CellSpec, FromCellSpec, one_of
 from edge.config import Config, anchor_paths, config_error, env_overrides, merge, read_toml
 from edge.model import DEFAULT_MODEL, OrtConfig
 from edge.runtime.publish import PublishConfig
@@ -33,7 +34,10 @@ SECTION = "runtime"
 C = TypeVar("C", bound=Config)
 
 
-class RuntimeConfig(Config):
+class RuntimeConfig(FromCellSpec):
+    """`gesturelink run`. With a cell spec, the cell, the hold gesture (sent on the hold lane) and the heartbeat
+    period are the spec's, and the station must be one of its stations."""
+
     cell: wire.Id
     station: wire.Id
     model: Path = Field(DEFAULT_MODEL, description="the ONNX model; its metadata is the recognizer's whole contract")
@@ -52,6 +56,12 @@ class RuntimeConfig(Config):
         if v == "cobot":
             raise ValueError("'cobot' is reserved for gesturelink/<cell>/cobot/...")
         return v
+
+    @classmethod
+    def spec_facts(cls, spec: CellSpec, data: dict[str, Any]) -> dict[str, Any]:
+        station = one_of(spec, Path(data["cell_spec"]), "station", data.get("station"), list(spec.stations))
+        return {"cell": spec.cell, "station": station, "publish.urgent": [spec.grammar.hold],
+                "publish.heartbeat_period_s": spec.heartbeat_period_ms / 1000}
 
 
 def load_config(path: str | Path | None, overrides: dict[str, Any]) -> RuntimeConfig:

@@ -16,12 +16,13 @@ from pathlib import Path
 
 import zenoh
 
-from edge import acl, bus, wire
+from edge import acl, bus, cellspec, wire
 from edge.demo.processes import Children, wait_for_port
 from tests.edge.netutil import free_port, wait_until
 
-ROUTER_FILE = Path(__file__).resolve().parents[2] / "deploy" / "zenoh" / "router.json5"
-SHIPPED = acl.CellSpec(cell="cell1", stations=["s1", "s2"], cobots=["arm1"])  # what the shipped file describes
+DEPLOY = Path(__file__).resolve().parents[2] / "deploy"
+ROUTER_FILE = DEPLOY / "zenoh" / "router.json5"
+SHIPPED = acl.RouterCell.of(cellspec.read(DEPLOY / "cell.toml"))  # what the shipped files describe
 CELL, COBOT = SHIPPED.cell, SHIPPED.cobots[0]
 PASSWORDS = {u: f"pw-{u}" for u in acl.users(SHIPPED)}
 

@@ -17,11 +17,7 @@ from edge.demo.config import ScriptConfig
 from edge.demo.processes import Children
 from tests.edge.netutil import wait_until
 
-from .cell import CELL, COBOT, PASSWORDS, SHIPPED, ROUTER_FILE, Cell, client, refusals
-
-
-def test_the_shipped_router_config_is_what_the_generator_writes():
-    assert ROUTER_FILE.read_text() == acl.render(SHIPPED)
+from .cell import CELL, COBOT, PASSWORDS, SHIPPED, Cell, client, refusals
 
 
 @pytest.fixture(scope="module")

@@ -16,8 +16,7 @@ from .cell import write_client, write_router
 DEPLOY = Path(__file__).resolve().parents[2] / "deploy" / "zenoh"
 
 
-@pytest.mark.parametrize("name", ["router.json5", "edge-client.json5", "controller-client.json5",
-                                  "monitor-client.json5"])
+@pytest.mark.parametrize("name", sorted(p.name for p in DEPLOY.glob("*.json5")))
 def test_configs_parse_with_the_pinned_zenoh(name):
     zenoh.Config.from_file(str(DEPLOY / name))
 

@@ -25,7 +25,7 @@ def test_the_shipped_settings_are_mutual_tls_with_name_checks():
     tls = shipped("router.json5", "transport")["link"]["tls"]
     assert tls["enable_mtls"] is True and tls["verify_name_on_connect"] is True
     assert all(e.startswith("tls/") for e in shipped("router.json5", "listen")["endpoints"])
-    for role in ("edge-client.json5", "controller-client.json5", "monitor-client.json5"):
+    for role in ("edge-s1.json5", "keyboard-s2.json5", "controller.json5", "monitor.json5"):
         client = shipped(role, "transport")["link"]["tls"]
         assert client["enable_mtls"] is True and client["verify_name_on_connect"] is True
 
@@ -88,7 +88,7 @@ def tls_router(tmp_path_factory):
     etc = tmp_path_factory.mktemp("etc")
     make_pki(etc, router_names=("localhost",))
     foreign = tmp_path_factory.mktemp("foreign")
-    certs.make_cell(certs.acl.CellSpec(cell=CELL, stations=["s1"]), foreign, ["localhost"])
+    certs.make_cell(certs.acl.RouterCell(cell=CELL, stations=["s1"]), foreign, ["localhost"])
     port = free_port()
     with bus.open_session(bus.ZenohConfig(mode="router", config_file=write_router(etc, f"tls/127.0.0.1:{port}"))):
         yield etc, foreign, port

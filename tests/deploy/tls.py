@@ -1,5 +1,6 @@
 """The shipped TLS settings on loopback: certificates made by `gesturelink deploy certs` (edge.certs) in a temporary
-/etc/gesturelink, the shipped router and client configs with only their /etc paths and endpoints moved there."""
+/etc/gesturelink, the shipped router and client configs with only their /etc paths and endpoints moved there.
+(tests/deploy/test_deploy_cell.py runs a cell from `deploy cell`'s output alone, with nothing moved.)"""
 
 from __future__ import annotations
 
@@ -44,10 +45,9 @@ def write_router(etc: Path, endpoint: str) -> Path:
 
 
 def write_client(etc: Path, endpoint: str, user: str, role_file: str | None = None, **tls) -> Path:
-    """The shipped client config of `user`'s role (edge-client.json5 for edge-s1 ...) with this user's certificate,
-    key and password, connecting to `endpoint`; `tls` replaces single TLS settings (a test's wrong certificate)."""
-    role = role_file or ("edge-client.json5" if user.startswith("edge-") else
-                         "controller-client.json5" if user == "controller" else "monitor-client.json5")
+    """The shipped client config of `user` (zenoh/edge-s1.json5 ...) with this user's certificate, key and password,
+    connecting to `endpoint`; `tls` replaces single TLS settings (a test's wrong certificate)."""
+    role = role_file or f"{user}.json5"
     transport = _moved(shipped(role, "transport"), etc)
     link = transport["link"]["tls"]
     link["connect_private_key"] = str(etc / "tls" / f"{user}.key")
