@@ -123,7 +123,7 @@ config_file = "zenoh/controller.json5"   # relative to this file: {etc}/zenoh/ w
 
 
 def _edge(spec: CellSpec, station: str, etc: str) -> str:
-    return f"""# The edge runtime of station {station} (as {etc}/edge-{station}.toml for gesturelink-edge@{station}.service):
+    return f"""# The edge runtime of station {station} (as {etc}/edge-{station}.toml, for gesturelink-edge@{station}):
 #   gesturelink run --config {etc}/edge-{station}.toml
 # Flags override any value here (e.g. --source replay --input FILE to rehearse without the sensor).
 # The model's window, stride, frame rate, classes and thresholds come from the model file, never from here.

@@ -49,8 +49,9 @@ class KeyboardConfig(FromCellSpec):
     wait_for_controller_s: float = Field(3.0, ge=0, le=600, description="wait this long for the controller's "
                                          "subscription before the first key, s: a key sent before it is lost")
     heartbeat_period_s: float = Field(
-        0.05, ge=0.01, le=1.0, description="s between heartbeats on .../keyboard_heartbeat. Safety: the controller's "
-                                           "deadman limit (250 ms by default) must be several periods")
+        0.05, ge=0.01, le=1.0, description="s between heartbeats on .../keyboard_heartbeat (with a cell spec: its "
+                                           "heartbeat_period_ms). Safety: the controller's deadman must be at least "
+                                           "3 periods (edge.cellspec.MIN_DEADMAN_PERIODS; it warns otherwise)")
     linger_s: float = Field(0.0, ge=0, le=3600,
                             description="stay up this long after the last key, s: the station's liveliness token "
                                         "goes when the keyboard does, and the controller then holds its running task")

@@ -69,8 +69,8 @@ class DisplayConfig(FromCellSpec):
 
     @classmethod
     def spec_facts(cls, spec: CellSpec, data: dict[str, Any]) -> dict[str, Any]:
-        return {"cell": spec.cell, "stations": list(spec.stations), "controller_config": None, "host": spec.display.host,
-                "port": spec.display.port, "heartbeat_silent_s": spec.grammar.deadman_ms / 1000}
+        return {"cell": spec.cell, "stations": list(spec.stations), "controller_config": None,
+                "host": spec.display.host, "port": spec.display.port, "heartbeat_silent_s": spec.grammar.deadman_ms / 1000}
 
     def controller(self) -> ControllerConfig:
         """The controller's view of the cell (its grammar is the legend, its zones the page): from the cell spec,

@@ -10,12 +10,13 @@ import json
 import re
 import subprocess
 import sys
+import time
 import urllib.request
 from pathlib import Path
 
 import pytest
 
-from edge import bus, cellspec
+from edge import bus, cellspec, wire
 from edge.demo import performance
 from edge.demo.config import ScriptConfig
 from edge.demo.processes import Children, wait_for_port
@@ -152,3 +153,33 @@ def test_a_two_station_cell_runs_from_deploy_cells_output_alone(tmp_path, record
             assert wait_until(lambda: all((shown().get(s) or {}).get("gesture") for s in spec.stations), 20), shown()
         kids.check()
     assert "DEADMAN TOO SHORT" not in (tmp_path / "logs" / "controller.log").read_text()
+
+
+def test_the_controller_says_loudly_when_the_heartbeats_it_receives_make_its_deadman_too_short(tmp_path):
+    """The deadman (100 ms here, in a controller config written without a spec) against the period each heartbeat
+    promises (50 ms): 2 periods, so one late heartbeat would hold the arm. Said in the log and the status."""
+    config = tmp_path / "controller.toml"
+    config.write_text("[controller]\ncell = \"cell1\"\n[controller.grammar]\ndeadman_ms = 100.0\n")
+    port = free_port()
+    ep = f"tcp/127.0.0.1:{port}"
+    with Children(tmp_path / "logs") as kids:
+        router = kids.start("router", ["router", "--listen", ep])
+        wait_for_port(port, router, kids, 30)
+        ctrl = kids.start("controller", ["controller", "--config", str(config), "-m", "client", "-e", ep])
+        with bus.open_session(bus.ZenohConfig(mode="client", connect=[ep])) as session:
+            status = "gesturelink/cell1/cobot/arm1/status"
+            assert wait_until(lambda: bus.query_json(session, status, 1.0), 60), ctrl.last_line()
+            beat = wire.Heartbeat(seq=0, cell="cell1", station="s1", period_ms=50.0, sensor="ok",
+                                  time_us=time.time_ns() // 1000, frame_rate_hz=120.0, subscribers=True)
+            pub = session.declare_publisher(wire.station_key("cell1", "s1", "heartbeat"), encoding=bus.JSON)
+            assert wait_until(lambda: pub.matching_status.matching, 20)
+            pub.put(beat.to_bytes())
+
+            def warned() -> list[str]:
+                replies = bus.query_json(session, status, 1.0)
+                return [w for w in (replies[0]["warnings"] if replies else []) if "deadman too short" in w]
+
+            assert wait_until(warned, 20), bus.query_json(session, status, 1.0)
+            assert "only 2.0 heartbeat periods of 50 ms" in warned()[0]
+        kids.check()
+    assert "DEADMAN TOO SHORT for station s1's runtime (heartbeat every 50 ms)" in ctrl.log_path.read_text()
