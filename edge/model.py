@@ -5,9 +5,11 @@ configured twice and a model can never be run with another model's settings.
 
 from __future__ import annotations
 
+import base64
 import hashlib
 import json
 import logging
+import zlib
 from pathlib import Path
 from typing import Annotated, Literal
 
@@ -15,7 +17,7 @@ import numpy as np
 import onnxruntime as ort
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from edge import features, skeleton, vocabulary
+from edge import cpu, features, skeleton, vocabulary
 from edge.config import Config
 from edge.decoder import DecoderConfig
 from edge.errors import InputError
@@ -48,6 +50,43 @@ class OrtConfig(Config):
     graph_optimization: str = Field("all", pattern="^(basic|extended|all)$", description="ORT graph optimisation level")
 
 
+PROBE_TOLERANCE = 0.05  # probability: what an int8 file may differ from fp32 on validation windows (issue 26)
+PROBE_UNIT_M = 5e-4  # m: the probe's positions are stored as int16 steps of 0.5 mm
+
+
+class Probe(BaseModel):
+    """A few seconds of a real hand and the probabilities the fp32 model gives on them: a load on a CPU whose
+    arithmetic differs (a saturating int8 kernel, a broken build, edited weights) shows as a difference."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+    frames: str = Field(description="base64 of zlib of int16 (T, 20, 3) positions in steps of PROBE_UNIT_M, each "
+                                    "frame's difference to the one before (the first: to `origin`)")
+    num_frames: int = Field(gt=0, le=MAX_WINDOW * 4, description="T")
+    origin: list[float] = Field(min_length=3, max_length=3, description="m: where the first frame's steps start")
+    ends: list[int] = Field(min_length=1, description="1-based frames ending the windows checked")
+    probabilities: list[list[Probability]] = Field(description="fp32 ONNX Runtime's, per window in `ends`")
+    tolerance: Probability = Field(PROBE_TOLERANCE, description="largest |p - fp32| that passes")
+
+    def positions(self) -> np.ndarray:
+        steps = np.frombuffer(zlib.decompress(base64.b64decode(self.frames)), dtype="<i2")
+        steps = steps.reshape(self.num_frames, skeleton.NUM_JOINTS, 3).astype(np.int64)
+        return (np.cumsum(steps, axis=0) * PROBE_UNIT_M + np.asarray(self.origin)).astype(np.float32)
+
+
+def encode_positions(positions: np.ndarray) -> dict:
+    """The `frames`, `num_frames` and `origin` of a Probe from (T, 20, >=3) positions in metres (rounded to
+    PROBE_UNIT_M: the probe's reference must be computed on `Probe.positions()`, not on the original)."""
+    pos = np.asarray(positions, dtype=np.float64)[..., :3]
+    origin = np.round(pos[0, 0] / PROBE_UNIT_M) * PROBE_UNIT_M
+    ticks = np.round((pos - origin) / PROBE_UNIT_M).astype(np.int64)
+    steps = np.diff(ticks, axis=0, prepend=np.zeros_like(ticks[:1]))
+    if np.abs(steps).max() > np.iinfo(np.int16).max:
+        raise ValueError("a probe frame moves more than 16 m from the one before")
+    data = base64.b64encode(zlib.compress(steps.astype("<i2").tobytes(), 9)).decode()
+    return {"frames": data, "num_frames": len(pos), "origin": origin.tolist()}
+
+
 class ModelContract(BaseModel):
     """What the model file promises: written by export, read by every consumer. Every number is finite and in range:
     a model's metadata is input like any other file."""
@@ -73,7 +112,9 @@ class ModelContract(BaseModel):
     alpha: list[Probability] = Field(description="the published alpha(C), mean probability of correct windows")
     decoder: DecoderConfig
     training: dict = Field(default_factory=dict, description="data, split, epochs, seed, git revision")
-    quantization: str = "fp32"
+    quantization: str = Field("fp32", description="how the weights are stored: fp32, or the int8 recipe's name")
+    probe: Probe | None = Field(None, description="a short real recording and the fp32 file's probabilities on it, "
+                                                 "checked at every load on the CPU at hand")
 
     def check_compatible(self, path: str | Path) -> None:
         """Refuse a model whose classes, joints or features differ from this runtime's."""
@@ -114,7 +155,9 @@ def parse_contract(path: str | Path, metadata: dict[str, str]) -> ModelContract:
 class OnnxModel:
     """An ONNX Runtime CPU session over a gesturelink model, with its contract."""
 
-    def __init__(self, path: str | Path, cfg: OrtConfig | None = None):
+    def __init__(self, path: str | Path, cfg: OrtConfig | None = None, check: bool = True):
+        """Open the file, read and check its contract and graph, and (with `check`) run its probe on this CPU: a
+        probe that disagrees with fp32 raises ModelCheckError (load_model falls back to the fp32 file then)."""
         self.path = Path(path)
         cfg = cfg or OrtConfig()
         if not self.path.is_file():
@@ -138,6 +181,7 @@ class OnnxModel:
         check_graph(self.path, self.session, self.contract)
         self.sha256 = file_sha256(self.path)
         self.thresholds = np.asarray(self.contract.thresholds, dtype=np.float32)
+        self.check = check_model(self) if check else None
         log.info("Loaded model %s (%s, sha256 %s..., W=%d stride=%d %.0f Hz, %d intra-op thread(s))",
                  self.contract.model_id, self.path, self.sha256[:12], self.contract.window, self.contract.stride,
                  self.contract.frame_rate_hz, cfg.intra_op_threads)
@@ -152,6 +196,117 @@ class OnnxModel:
         probabilities (1, 18) of the window ending at the newest frame, and the new frames' tokens (1, S, d)."""
         probs, tokens = self.session.run(list(STREAM_OUTPUTS), dict(zip(STREAM_INPUTS, (frames, cache, palm))))
         return probs, tokens
+
+
+class ModelCheckError(InputError):
+    """The model's probe disagrees with its fp32 reference on this CPU: the model is refused."""
+
+    def __init__(self, path: str | Path, check: "ModelCheck"):
+        self.check = check
+        super().__init__(path, check.line())
+
+
+class ModelCheck(BaseModel):
+    """What the load-time check found: the probe's largest difference to fp32 on this CPU, and what decides it."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    verdict: Literal["pass", "fail", "no probe"]
+    max_diff: float | None = Field(description="probability: the largest |p - fp32| over the probe's windows")
+    tolerance: float = Field(description="probability: the largest that passes")
+    windows: int = Field(ge=0, description="probe windows run")
+    cpu: str = Field(description="the deciding CPU features (edge.cpu)")
+    kernel: str = Field(description="the kernel ONNX Runtime takes for u8 x s8 on this CPU")
+    quantization: str
+    fallback_from: str | None = Field(None, description="the int8 file refused in favour of this one")
+    fallback_reason: str | None = None
+
+    def short(self) -> str:
+        """The verdict as status and heartbeat carry it."""
+        if self.fallback_from:
+            return f"fp32 fallback ({Path(self.fallback_from).name} failed its probe)"
+        return self.verdict if self.max_diff is None else f"{self.verdict} {self.max_diff:.2g}"
+
+    def line(self) -> str:
+        if self.verdict == "no probe":
+            return f"model check: no probe in this file ({self.quantization}); nothing to check on {self.cpu}"
+        word = "passed" if self.verdict == "pass" else "FAILED"
+        return (f"model check {word} on this CPU ({self.cpu}; u8s8 kernel: {self.kernel}): {self.quantization} "
+                f"probabilities differ from fp32 by {self.max_diff:.3g} on {self.windows} probe windows (tolerance "
+                f"{self.tolerance:g})" + ("" if self.verdict == "pass" else ", refusing the model"))
+
+
+def probe_probabilities(model: OnnxModel, probe: Probe) -> np.ndarray:
+    """(len(probe.ends), classes): the model's probabilities on the probe, run as the recognizer runs it."""
+    ff = features.frame_features(probe.positions())
+    c = model.contract
+    if set(probe.ends) - set(features.window_ends(len(ff), c.window, c.stride).tolist()):
+        raise InputError(model.path, f"probe ends {probe.ends} are not on the model's window schedule",
+                         field="metadata probe.ends")
+    if c.kind == "window":  # one window per call, as the recognizer calls it (int8: one activation scale a call)
+        x = features.windows_at(ff, probe.ends, c.window)
+        return np.concatenate([model.infer(x[i : i + 1]) for i in range(len(x))])
+    from edge.recognizer import StreamState  # here, not at the top: the recognizer imports this module
+
+    state, got = StreamState(model), {}
+    for t in range(len(ff)):
+        if (p := state.push(ff[t])) is not None:
+            got[t + 1] = p
+    return np.stack([got[e] for e in probe.ends])
+
+
+def check_model(model: OnnxModel) -> ModelCheck:
+    """Run the model's probe on this CPU; a difference beyond its tolerance raises ModelCheckError."""
+    features_ = cpu.read_features()
+    kernel, _ = cpu.u8s8_kernel(features_)
+    probe = model.contract.probe
+    base = {"cpu": features_.describe(), "kernel": kernel, "quantization": model.contract.quantization}
+    if probe is None:
+        return ModelCheck(verdict="no probe", max_diff=None, tolerance=PROBE_TOLERANCE, windows=0, **base)
+    if len(probe.probabilities) != len(probe.ends) or any(len(p) != len(model.contract.classes)
+                                                          for p in probe.probabilities):
+        raise InputError(model.path, "probe probabilities do not match its ends and classes",
+                         field="metadata probe.probabilities")
+    diff = float(np.abs(probe_probabilities(model, probe) - np.asarray(probe.probabilities)).max())
+    ok = bool(diff <= probe.tolerance)  # a NaN fails too
+    result = ModelCheck(verdict="pass" if ok else "fail", max_diff=diff, tolerance=probe.tolerance,
+                        windows=len(probe.ends), **base)
+    if not ok:
+        raise ModelCheckError(model.path, result)
+    return result
+
+
+def check_file(path: str | Path, cfg: OrtConfig | None = None) -> tuple[ModelContract, ModelCheck]:
+    """The file's contract and its check on this CPU, passed or failed (a malformed file still raises)."""
+    try:
+        model = OnnxModel(path, cfg)
+        return model.contract, model.check
+    except ModelCheckError as e:
+        return OnnxModel(path, cfg, check=False).contract, e.check
+
+
+def fp32_sibling(path: str | Path) -> Path | None:
+    """gesture.int8.onnx -> gesture.onnx beside it, when there is one."""
+    path = Path(path)
+    if ".int8" not in path.name:
+        return None
+    other = path.with_name(path.name.replace(".int8", "", 1))
+    return other if other.is_file() else None
+
+
+def load_model(path: str | Path, cfg: OrtConfig | None = None) -> OnnxModel:
+    """The model at `path`; one that fails its check on this CPU is refused for the fp32 file beside it (and the
+    returned model's `check` says so), or, with none there, the ModelCheckError stands."""
+    try:
+        return OnnxModel(path, cfg)
+    except ModelCheckError as e:
+        fp32 = fp32_sibling(path)
+        if fp32 is None:
+            raise
+        log.error("%s; falling back to %s", e, fp32)
+        model = OnnxModel(fp32, cfg)
+        model.check = model.check.model_copy(update={"fallback_from": str(path), "fallback_reason": str(e)})
+        return model
 
 
 def check_graph(path: str | Path, session: ort.InferenceSession, contract: ModelContract) -> None:

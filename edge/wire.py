@@ -114,6 +114,8 @@ class Heartbeat(Message):
         description="ok: frames with a hand; no_hand: frames, but no hand; no_sensor: no frames for a while")
     frame_rate_hz: float = Field(ge=0, le=1000, description="sensor frames per second over the last second")
     subscribers: bool = Field(description="whether anyone (the controller) subscribes to this station's gestures")
+    model_check: str | None = Field(None, max_length=80, description="the model's load-time check on this CPU "
+                                    "(edge.model.ModelCheck.short): 'pass 0.004', or the fp32 fallback it took")
     time_us: Micros = Field(description="wall clock (Unix epoch) when sent")
 
 
@@ -208,6 +210,8 @@ class StatusReply(Message):
     uptime_s: float = Field(ge=0)
     model_id: str | None = None
     model_sha256: str | None = None
+    model_check: str | None = Field(None, max_length=80, description="edge: the model's load-time check on this "
+                                    "CPU (edge.model.ModelCheck.short)")
     counters: dict[str, int] = Field(default_factory=dict, description="frames, windows, events, drops, ...")
     latency_ms: dict[str, dict[str, float]] = Field(default_factory=dict, description="stage -> p50/p95/p99")
     warnings: list[str] = Field(default_factory=list, max_length=16,

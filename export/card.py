@@ -55,8 +55,9 @@ def _render_candidate(s: dict) -> str:
     lines += ["", f"Stream models: every {stream['stride']} frame(s), the new frames go in with the cached tokens "
               "of the 39 before them and the window's probabilities come out. The window rows below are the same "
               f"network as whole-window graphs at the published stride of {window['stride']} frames (the parity "
-              "reference, not shipped). int8: dynamic quantization of the MatMul weights, one scale per output "
-              "column.", "", "## Splits", ""]
+              "reference, not shipped). int8: dynamic quantization of the MatMul weights, u8 with one scale and "
+              "zero point per output column, the graph convolution in fp32 (the same on every CPU: see int8 on "
+              "every CPU above).", "", "## Splits", ""]
     for k, ids in enumerate(s["val_ids"]):
         lines.append(f"- fold {k} validation ({len(ids)} sequences, id % 4 == {k}): {', '.join(map(str, ids))}")
     real = [i for i in s["final_train_ids"] if i < 10_000]

@@ -123,14 +123,47 @@ def export_fp32(net: GestureNet, path: str | Path, contract: ModelContract) -> P
     return path
 
 
+INT8_RECIPE = "int8-dynamic-matmul-u8u8-per-channel-gcn-fp32"
+
+
+def graph_convolution_matmuls(m: onnx.ModelProto) -> list[str]:
+    """The weight MatMuls upstream of the frame-token projection (the weight MatMul with the largest K, joints x
+    channels): the S-GCN, which reads the raw features. Their nine channels (positions, velocities, palm) differ in
+    scale by orders of magnitude, and one activation scale per call cannot hold them all."""
+    weights = {t.name: t.dims for t in m.graph.initializer}
+    producer = {o: n for n in m.graph.node for o in n.output}
+    mm = {n.name: n for n in m.graph.node
+          if n.op_type in ("MatMul", "Gemm") and n.input[1] in weights and len(weights[n.input[1]]) == 2}
+
+    def k(n: onnx.NodeProto) -> int:  # a Gemm's weight is (N, K) when transB
+        trans = any(a.name == "transB" and a.i for a in n.attribute)
+        return weights[n.input[1]][1 if trans else 0]
+
+    token = max(mm.values(), key=k)
+    upstream, todo = set(), [token.input[0]]
+    while todo:
+        node = producer.get(todo.pop())
+        if node is not None and node.name not in upstream:
+            upstream.add(node.name)
+            todo += list(node.input)
+    return sorted(name for name in mm if name in upstream)
+
+
 def quantize_dynamic(fp32: Path, out: Path, contract: ModelContract) -> Path:
-    """Dynamic int8 on MatMul: weights int8 offline, one scale per output column, activations quantized per call
-    (no calibration needed). Per column, not per tensor: with one scale per matrix the stream models' fold-1
-    Jaccard fell from 0.927 (fp32) to 0.903; per column it is 0.927 again, for about 10 % more time per step."""
+    """Dynamic int8 on MatMul: weights u8 offline with one scale and zero point per output column, activations u8
+    quantized per call; the graph convolution stays fp32 (graph_convolution_matmuls).
+
+    u8 weights, not s8: x86 CPUs without VNNI sum two u8 x s8 products in saturating int16 (VPMADDUBSW), which
+    the s8 files shipped before overflowed; u8 x u8 goes through MLAS's U8U8 kernel, which sums in int32 on every
+    CPU (export.kernels emulates both). 7-bit s8 weights (`reduce_range`) fit int16 too but moved more events
+    than u8 did (the card has the measurements). Per column, not per tensor: one scale per matrix cost the stream
+    models fold-1 Jaccard (0.903 against fp32's 0.927)."""
     from onnxruntime.quantization import QuantType, quantize_dynamic as qd
 
-    qd(str(fp32), str(out), op_types_to_quantize=["MatMul"], weight_type=QuantType.QInt8, per_channel=True)
-    write_metadata(out, contract.model_copy(update={"quantization": "int8-dynamic-matmul-per-channel"}))
+    keep = graph_convolution_matmuls(onnx.load(str(fp32)))
+    qd(str(fp32), str(out), op_types_to_quantize=["MatMul"], weight_type=QuantType.QUInt8, per_channel=True,
+       nodes_to_exclude=keep)
+    write_metadata(out, contract.model_copy(update={"quantization": INT8_RECIPE, "probe": None}))
     return out
 
 

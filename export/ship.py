@@ -27,7 +27,7 @@ import numpy as np
 
 from edge.decoder import DecoderConfig
 from edge.model import OnnxModel, file_sha256
-from export import card, dataset, evaluate, onnx_export, pipeline as pl
+from export import card, dataset, evaluate, onnx_export, pipeline as pl, requantize
 
 log = logging.getLogger("export.ship")
 KINDS = (("window", pl.STRIDE), ("stream", pl.STREAM_STRIDE))  # the window first: the stream files carry both rows
@@ -36,7 +36,7 @@ FILES = {"stream": ("gesture.stream.onnx", "gesture.stream.int8.onnx")}  # what 
 
 def export_pair(net, info: dict, kind: str, stride: int, alpha, decoder: DecoderConfig, work: Path, name: str,
                 extra: dict) -> dict[str, Path]:
-    """fp32 and dynamic int8 (MatMul weights int8, activations quantized per call) of one network as `kind`."""
+    """fp32 and dynamic int8 (export.onnx_export.quantize_dynamic) of one network as `kind`."""
     training = {"data": "SHREC'21 training set, revised annotations (Caputo et al. 2021)",
                 "train_ids": info["train_ids"], "val_ids": info["val_ids"], "epochs": info["config"]["epochs"],
                 "seed": info["config"]["seed"], "git_revision": onnx_export.git_revision()} | extra
@@ -112,6 +112,9 @@ def ship(data: str | Path, cv_runs: list[Path], final: Path | None, out: Path, r
         exported[kind] = export_pair(net_f, info_f, kind, stride, alpha, decoder, work / "final", f"gesture-{kind}",
                                      {"role": "shipped", "thresholds_from": "mean alpha(C) of the CV folds" if final
                                       else "alpha(C) on this model's validation split", "validation": brief})
+        # the load-time check's probe (edge.model.Probe), from the validation sequences of the folds
+        requantize.add_probes(exported[kind]["fp32"], exported[kind]["int8"],
+                              [seqs[i] for f in folds for i in f["val_ids"]], work)
         for q, name in zip(("fp32", "int8"), FILES.get(kind, ())):
             shutil.copy(exported[kind][q], out / name)
     for k, f in enumerate(folds):

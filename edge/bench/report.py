@@ -13,6 +13,7 @@ def markdown(fig: dict[str, Any]) -> str:
     lines = [f"Machine: {m['processor']}, {m['cpus']} CPUs, {m['platform']}; Python {m['python']}, ONNX Runtime "
              f"{m['onnxruntime']}. Load average (1, 5, 15 min) {load('load_average_start')} at the start, "
              f"{load('load_average_end')} at the end; started {fig['started_utc']}.", ""]
+    lines += [f"- {name}: {line}" for name, line in fig.get("model_check", {}).items()] + [""]
     lines += _per_call(fig) + [""]
     for e in fig.get("end_to_end", []):
         lines += _end_to_end(e) + [""]

@@ -23,7 +23,7 @@ from pydantic import Field
 from edge.bench import latency, limit, report
 from edge.bench.variant import Variant, measure
 from edge.config import Config
-from edge.model import DEFAULT_MODEL, SHIPPED_MODELS, ModelContract, OnnxModel
+from edge.model import DEFAULT_MODEL, SHIPPED_MODELS, ModelContract, OnnxModel, check_file
 
 log = logging.getLogger(__name__)
 
@@ -88,7 +88,8 @@ def run(cfg: BenchConfig, progress: Callable[[str], None] = lambda step: None) -
     started = datetime.datetime.now(datetime.timezone.utc)
     fig: dict[str, Any] = {"machine": machine(), "started_utc": started.isoformat(timespec="seconds"),
                            "settings": json.loads(cfg.model_dump_json()), "models": [p.name for p in cfg.models]}
-    contracts = {p: OnnxModel(p).contract for p in cfg.models}
+    fig["model_check"] = {p.name: _model_check(p) for p in cfg.models}
+    contracts = {p: OnnxModel(p, check=False).contract for p in cfg.models}
     progress("matrix-product rate")
     fig["limit"] = _limits(cfg, contracts)
     if cfg.idle_calls:
@@ -114,6 +115,11 @@ def run(cfg: BenchConfig, progress: Callable[[str], None] = lambda step: None) -
     fig["failures"] += [f"end to end: {e['failed']}" for e in fig["end_to_end"] if "failed" in e]
     write(cfg.out, fig)
     return fig
+
+
+def _model_check(path: Path) -> str:
+    """The file's load-time check on this CPU, one line (a failure is measured anyway: the figures say so)."""
+    return check_file(path)[1].line()
 
 
 def _limits(cfg: BenchConfig, contracts: dict[Path, ModelContract]) -> dict[str, Any]:

@@ -16,7 +16,7 @@ import typer
 from edge.errors import GesturelinkError
 from edge.cli.common import app
 # each group module registers its commands on `app` when imported
-from edge.cli import demo, deploy, display, recognize, robot, runtime  # noqa: E402,F401
+from edge.cli import demo, deploy, display, model, recognize, robot, runtime  # noqa: E402,F401
 
 
 EXTRAS = {"pybullet": "cell", "pybullet_data": "cell", "PIL": "plots", "starlette": "display", "uvicorn": "display",

@@ -118,6 +118,7 @@ class StationBus:
         self._stop = threading.Event()
         self._matched = False
         self._unmatched_warned = 0.0
+        self.model_check: str | None = None  # the loaded model's check (edge.model.ModelCheck.short), for heartbeats
 
     def __enter__(self) -> "StationBus":
         with ExitStack() as stack:
@@ -189,7 +190,8 @@ class StationBus:
             stalled = False
             msg = wire.Heartbeat(seq=seq, cell=self.cell, station=self.station, period_ms=period * 1e3,
                                  sensor=self.health.sensor(now), frame_rate_hz=min(1000.0, self.health.frame_rate(now)),
-                                 subscribers=self.matched, time_us=time.time_ns() // 1000)
+                                 subscribers=self.matched, model_check=self.model_check,
+                                 time_us=time.time_ns() // 1000)
             self._heartbeat.put(msg.to_bytes())
             seq += 1
             self.counters["heartbeats"] = seq

@@ -22,6 +22,8 @@ def check(
     keep: Optional[Path] = typer.Option(None, "--keep", help="also keep the recording here (.jsonl)"),
     json_out: Optional[Path] = typer.Option(None, "--json", help="also write the verdicts as JSON here"),
     config: Optional[Path] = typer.Option(None, "--config", help="TOML config file (its runtime table)"),
+    model: Optional[Path] = typer.Option(None, "--model", help="the model whose load-time check to print "
+                                         "(default: the config's, else the shipped default)"),
 ) -> None:
     """Record a few seconds from any source and compare them with the training data: chirality, palm normal,
     finger direction, hand size, frame rate, jitter, dropped frames. Exit 0 on pass, 1 on fail.
@@ -32,10 +34,16 @@ def check(
     from edge.sensor.check import check as run_check
 
     src = rc.load_source_config(config, rc.source_flags(source, input, speed, hand, seed))
+    from edge.model import DEFAULT_MODEL, load_model
+
+    # the model the runtime would load here, checked as it checks it (an int8 file failing: the fp32 beside it)
+    loaded = load_model(model or Path(rc._file_data(config, {}).get("model", DEFAULT_MODEL)))
+    typer.echo(f"model: {loaded.path.name}: {loaded.check.short()}: {loaded.check.line()}")
     report = run_check(src, duration, keep)
     for line in report.lines():
         typer.echo(line)
     if json_out:
         json_out.parent.mkdir(parents=True, exist_ok=True)
-        json_out.write_text(json.dumps(report.to_json(), indent=1) + "\n")
+        json_out.write_text(json.dumps(report.to_json() | {"model_check": loaded.check.model_dump(mode="json")},
+                                       indent=1) + "\n")
     raise typer.Exit(0 if report.ok else 1)

@@ -42,7 +42,7 @@ def test_int8_variants_keep_the_contract(tiny, tmp_path):
     calib = np.random.default_rng(1).normal(size=(64, 12, 20, 9)).astype(np.float32)
     dyn = OnnxModel(onnx_export.quantize_dynamic(path, tmp_path / "d.onnx", contract))
     sta = OnnxModel(onnx_export.quantize_static(path, tmp_path / "s.onnx", contract, calib))
-    assert dyn.contract.quantization == "int8-dynamic-matmul-per-channel" and sta.contract.quantization == "int8-static-qdq-matmul"
+    assert dyn.contract.quantization == onnx_export.INT8_RECIPE and sta.contract.quantization == "int8-static-qdq-matmul"
     assert dyn.contract.thresholds == contract.thresholds
     ref = OnnxModel(path).infer(calib[:8])
     assert np.abs(dyn.infer(calib[:8]) - ref).max() < 0.1

@@ -73,7 +73,9 @@ def test_the_cli_catches_a_mirrored_rig_with_exit_1_and_json(motion, tmp_path):
     lines = r.stdout.splitlines()
     assert any(line.startswith("FAIL  chirality") and "MIRRORED" in line for line in lines), r.stdout
     assert lines[-1].startswith("FAIL: chirality")  # a mirror turns the hand's directions too
+    assert lines[0].startswith("model: gesture.int8.onnx: pass ")  # the default model's load-time check here
     doc = json.loads((tmp_path / "check.json").read_text())
+    assert doc["model_check"]["verdict"] == "pass"
     failed = {c["name"] for c in doc["checks"] if not c["ok"]}
     assert doc["ok"] is False and "chirality" in failed and not failed & {"hand size", "frame rate", "jitter"}
 
