@@ -216,7 +216,7 @@ class ModelCheck(BaseModel):
     tolerance: float = Field(description="probability: the largest that passes")
     windows: int = Field(ge=0, description="probe windows run")
     cpu: str = Field(description="the deciding CPU features (edge.cpu)")
-    kernel: str = Field(description="the kernel ONNX Runtime takes for u8 x s8 on this CPU")
+    kernel: str = Field(description="the integer kernel ONNX Runtime takes for this model on this CPU")
     quantization: str
     fallback_from: str | None = Field(None, description="the int8 file refused in favour of this one")
     fallback_reason: str | None = None
@@ -231,7 +231,7 @@ class ModelCheck(BaseModel):
         if self.verdict == "no probe":
             return f"model check: no probe in this file ({self.quantization}); nothing to check on {self.cpu}"
         word = "passed" if self.verdict == "pass" else "FAILED"
-        return (f"model check {word} on this CPU ({self.cpu}; u8s8 kernel: {self.kernel}): {self.quantization} "
+        return (f"model check {word} on this CPU ({self.cpu}; int8 kernel: {self.kernel}): {self.quantization} "
                 f"probabilities differ from fp32 by {self.max_diff:.3g} on {self.windows} probe windows (tolerance "
                 f"{self.tolerance:g})" + ("" if self.verdict == "pass" else ", refusing the model"))
 
@@ -259,8 +259,13 @@ def check_model(model: OnnxModel) -> ModelCheck:
     """Run the model's probe on this CPU; a difference beyond its tolerance raises ModelCheckError."""
     features_ = cpu.read_features()
     kernel, _ = cpu.u8s8_kernel(features_)
+    q = model.contract.quantization
+    if "u8u8" in q:  # u8 weights: MLAS's U8U8 kernel widens to int16 and sums pairs in int32 on every CPU
+        kernel = f"u8u8, int32 sums on every CPU (u8s8 here: {kernel})"
+    elif not q.startswith("int8"):
+        kernel = f"none, {q} (u8s8 here: {kernel})"
     probe = model.contract.probe
-    base = {"cpu": features_.describe(), "kernel": kernel, "quantization": model.contract.quantization}
+    base = {"cpu": features_.describe(), "kernel": kernel, "quantization": q}
     if probe is None:
         return ModelCheck(verdict="no probe", max_diff=None, tolerance=PROBE_TOLERANCE, windows=0, **base)
     if len(probe.probabilities) != len(probe.ends) or any(len(p) != len(model.contract.classes)

@@ -40,7 +40,7 @@ def check(
         diff = "-" if result.max_diff is None else f"{result.max_diff:.2g}"
         for line in (f"model:       {model} ({contract.model_id}, {contract.kind}, {contract.quantization})",
                      f"cpu:         {features.model_name or '?'}; {result.cpu}",
-                     f"u8s8 kernel: {result.kernel}",
+                     f"int8 kernel: {result.kernel}",
                      f"probe:       {result.windows} windows, largest |p - fp32| {diff} (tolerance "
                      f"{result.tolerance:g})",
                      f"verdict:     {result.verdict.upper()}"):

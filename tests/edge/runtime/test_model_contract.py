@@ -155,4 +155,4 @@ def test_every_shipped_file_carries_a_probe_of_a_few_kb_and_passes_it_here(path)
     check = subprocess.run([sys.executable, "-m", "edge.cli", "model", "check", str(path), "-q"],
                            capture_output=True, text=True, timeout=60)
     assert check.returncode == 0 and check.stdout.splitlines()[-1] == "verdict:     PASS", check.stdout
-    assert f"u8s8 kernel: {cpu.u8s8_kernel(cpu.read_features())[0]}" in check.stdout
+    assert f"{cpu.u8s8_kernel(cpu.read_features())[0]})" in check.stdout  # what this CPU would do with s8
