@@ -26,16 +26,16 @@ $(VENV)/.edge: pyproject.toml
 	@touch $@
 
 $(VENV)/.cell: $(VENV)/.edge
-	$(BIN)/python -m pip install -q -e '.[cell,plots,dev]'
+	$(BIN)/python -m pip install -q -e '.[cell,plots,rig,dev]'
 	@touch $@
 
 $(VENV)/.train: $(VENV)/.cell
-	$(BIN)/python -m pip install -q -e '.[cell,plots,train,dev]'
+	$(BIN)/python -m pip install -q -e '.[cell,plots,rig,train,dev]'
 	@touch $@
 
 # The operator display's extra (starlette, uvicorn), for `make demo` and its tests.
 $(VENV)/.display: $(VENV)/.cell
-	$(BIN)/python -m pip install -q -e '.[cell,plots,display,dev]'
+	$(BIN)/python -m pip install -q -e '.[cell,plots,rig,display,dev]'
 	@touch $@
 
 # The display's browser test drives Debian's chromium; installed from Debian's packages when missing and possible

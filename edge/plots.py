@@ -3,7 +3,7 @@
     score --plot OUT.png        the 18 x 18 confusion matrix and per-class bars (correct, missed, misclassified, FP)
 
 It takes the JSON the command writes (`Report.to_json()`), so a picture never shows something the numbers do not.
-The benchmark's pictures (edge.bench.plots) are drawn with the same pens.
+The benchmark's pictures (edge.rig.bench.plots) are drawn with the same pens.
 """
 
 from __future__ import annotations

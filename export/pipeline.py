@@ -60,7 +60,7 @@ TUNING_OPERATORS = range(200, 220)
 def operator_set(net: GestureNet, alpha, stride: int, seeds=TUNING_OPERATORS) -> tuple[dict, dict, object]:
     """(probabilities, truth, thresholds) of synthetic operators doing the demo's task, for evaluate.tune."""
     from edge import synth
-    from edge.demo.config import ScriptConfig
+    from edge.rig.demo.config import ScriptConfig
 
     script = ScriptConfig()
     probs, truth = {}, {}

@@ -1,5 +1,5 @@
 """The benchmark's eager-PyTorch row: what a user who keeps the trained network in torch would run instead of the
-shipped ONNX file. Called by edge.bench.variant in a process of its own, and only where torch imports.
+shipped ONNX file. Called by edge.rig.bench.variant in a process of its own, and only where torch imports.
 
 The network is the file's architecture (the contract's training["architecture"], as the exporter writes it; else
 `ModelConfig` defaults at the file's window), for a stream file one StreamStep, for a window file a whole window,
@@ -17,7 +17,7 @@ import onnx
 import torch
 
 from edge import features
-from edge.bench.latency import unit
+from edge.rig.bench.latency import unit
 from edge.model import ModelContract, parse_contract
 from edge.skeleton import NUM_JOINTS
 from export.model import GestureNet, ModelConfig, Probabilities, StreamStep, count_macs

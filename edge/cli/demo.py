@@ -35,7 +35,7 @@ def demo(
     Example: gesturelink demo --out runs/demo --gif-copy docs/demo.gif
     """
     from edge.config import load
-    from edge.demo import DemoConfig, run as run_demo
+    from edge.rig.demo import DemoConfig, run as run_demo
 
     cfg = load(DemoConfig, None, {"out": str(out), "model": str(model), "script.seed": seed,
                                   "gif_copy": str(gif_copy) if gif_copy else None, "display": display})
@@ -63,7 +63,7 @@ def soak(
     Example: gesturelink soak --minutes 10 --out runs/soak
     """
     from edge.config import load
-    from edge.soak import SoakConfig, run as run_soak
+    from edge.rig.soak import SoakConfig, run as run_soak
 
     cfg = load(SoakConfig, None, {"minutes": minutes, "out": str(out), "model": str(model)})
     _interrupt_on_stop()
@@ -88,8 +88,8 @@ def soak(
 
 
 def _rehearse(cfg) -> int:
-    from edge.demo import performance
-    from edge.demo.run import require_model
+    from edge.rig.demo import performance
+    from edge.rig.demo.run import require_model
 
     require_model(cfg.model)
     gestures, found = performance.rehearse(cfg.model, cfg.script)
@@ -100,8 +100,8 @@ def _rehearse(cfg) -> int:
 def _rehearse_many(cfg, operators: int) -> int:
     """One line per operator and the count recognised exactly (the script, nothing missed, nothing extra); exit 1
     unless every one was."""
-    from edge.demo import performance
-    from edge.demo.run import require_model
+    from edge.rig.demo import performance
+    from edge.rig.demo.run import require_model
     from edge.model import OnnxModel
 
     require_model(cfg.model)

@@ -114,7 +114,7 @@ def drill_freeze(
 
     Example: gesturelink drill freeze --trials 10 --json runs/drill-freeze.json
     """
-    from edge import drill
+    from edge.rig import drill
     from edge.cell import sim  # noqa: F401  the cell extra (its controller's), checked before any process starts
 
     _interrupt_on_stop()
@@ -136,7 +136,7 @@ def drill_flood(
 
     Example: gesturelink drill flood --holds 12 --flood 10000 --json runs/drill-flood.json
     """
-    from edge import drill
+    from edge.rig import drill
     from edge.cell import sim  # noqa: F401  the cell extra (its controller's), checked before any process starts
 
     _interrupt_on_stop()
@@ -155,7 +155,7 @@ def drill_status(
 
     Example: gesturelink drill status --minutes 10
     """
-    from edge import drill
+    from edge.rig import drill
 
     drill.write(drill.status_cost(minutes, echo=typer.echo), json_out)
 

@@ -134,7 +134,7 @@ def benchmark(
 
     Example: gesturelink benchmark --quick --out runs/benchmark-quick.json
     """
-    from edge.bench.run import BenchConfig, run, steps
+    from edge.rig.bench.run import BenchConfig, run, steps
 
     given = {"out": out, "models": model, "calls": windows, "frames": frames, "idle_calls": idle_calls,
              "live_s": live, "e2e_pairs": e2e_pairs}
@@ -142,7 +142,7 @@ def benchmark(
     cfg = BenchConfig.quick(**given) if quick else BenchConfig(**given)
     with _progress(steps(cfg)) as step:
         figures = run(cfg, progress=step)
-    from edge.bench.report import markdown
+    from edge.rig.bench.report import markdown
 
     typer.echo(markdown(figures))
     typer.echo("\nwritten: " + ", ".join(figures["written"].values()))

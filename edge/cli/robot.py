@@ -134,7 +134,7 @@ def keyboard(
 
 @app.command()
 def kpi(
-    # No defaults here: KpiConfig (edge.controller.kpi) holds them, with their reasons; a flag not given is None.
+    # No defaults here: KpiConfig (edge.rig.kpi) holds them, with their reasons; a flag not given is None.
     detection_delay: Optional[float] = typer.Option(None, "--detection-delay", help="recognizer's detection delay, "
                                                     "s (default 0.5)"),
     delay_from: Optional[str] = typer.Option(None, "--delay-from", help="the delay counts from the gesture's end "
@@ -154,7 +154,7 @@ def kpi(
     Example: gesturelink kpi --detection-delay 0.5 --json runs/kpi.json
     """
     from edge.config import load
-    from edge.controller import kpi as kpi_mod
+    from edge.rig import kpi as kpi_mod
 
     cfg = load(kpi_mod.KpiConfig, None, {
         "detection_delay_s": detection_delay, "delay_from": delay_from, "static_hold_s": static_hold,

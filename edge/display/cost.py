@@ -77,7 +77,7 @@ def one_run(hand: bool, seconds: float, model: Path, port: int) -> dict[str, Any
 
 
 def measure(seconds: float, repeats: int, model: Path) -> dict[str, Any]:
-    from edge.demo.processes import free_port
+    from edge.rig.processes import free_port
 
     runs = [one_run(hand, seconds, model, free_port()) for _ in range(repeats) for hand in (False, True)]
     mean = lambda hand, k: sum(r[k] for r in runs if r["hand_stream"] == hand) / repeats  # noqa: E731

@@ -36,7 +36,7 @@ import numpy as np
 import zenoh
 
 from edge import bus, vocabulary, wire
-from edge.demo.processes import Children, free_port, wait_for_port
+from edge.rig.processes import Children, free_port, wait_for_port
 from edge.errors import GesturelinkError
 from edge.runtime import recording
 from edge.runtime.publish import PublishConfig, StationBus
@@ -291,7 +291,7 @@ def status_cost(minutes: float, calls: int = 200, echo: Callable[[str], None] = 
 
 def start_flooder(**args: Any) -> subprocess.Popen:
     """The flooding process (`_flood_main`'s arguments), started and ready: it floods from the next instant."""
-    proc = subprocess.Popen([sys.executable, "-m", "edge.drill", json.dumps(args)], stdout=subprocess.PIPE, text=True)
+    proc = subprocess.Popen([sys.executable, "-m", "edge.rig.drill", json.dumps(args)], stdout=subprocess.PIPE, text=True)
     assert proc.stdout is not None
     if proc.stdout.readline().strip() != "ready":
         proc.kill()

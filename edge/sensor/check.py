@@ -27,7 +27,6 @@ from edge.runtime.resample import Frame, Resampler
 from edge.skeleton import JOINTS
 from edge.synth import rotations as rot
 from edge.synth import stats as synth_stats
-from edge.synth.calibrate import band_rms
 from edge.synth.stats import SENSOR_BAND_HZ
 
 MODEL_RATE_HZ = 50.0  # SHREC'21's rate: the resampler interpolates a slower sensor, so below this much it guesses
@@ -75,6 +74,17 @@ class Report:
     def to_json(self) -> dict[str, Any]:
         return {"ok": self.ok, "frames": self.frames, "hand_frames": self.hand_frames, "source": self.source,
                 "checks": [asdict(v) for v in self.verdicts]}
+
+
+def band_rms(x: np.ndarray, band: tuple[float, float]) -> np.ndarray:
+    """Per-column RMS of `x` (T, C), detrended, in a frequency band (Hz) at 50 Hz; the synthetic hand's calibration
+    (edge.rig.synth.calibrate) measures its noise bands with it too."""
+    t = np.arange(len(x))[:, None] / (len(x) - 1)
+    x = x - (x[0] + (x[-1] - x[0]) * t)  # the line through the ends: the FFT then sees no step at the wrap
+    spec = np.fft.rfft(x, axis=0)
+    f = np.fft.rfftfreq(len(x), 1 / MODEL_RATE_HZ)
+    spec[(f < band[0]) | (f >= band[1])] = 0
+    return np.sqrt(np.mean(np.fft.irfft(spec, len(x), axis=0) ** 2, 0))
 
 
 def reference() -> dict[str, Any]:

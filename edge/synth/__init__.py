@@ -1,5 +1,5 @@
 """Synthetic Leap hands: a kinematic hand in the SHREC'21 layout performing the 17 gestures, built from statistics
-measured on the real training set (edge/synth/stats.json, made by `python -m edge.synth.calibrate`).
+measured on the real training set (edge/synth/stats.json, made by `python -m edge.rig.synth.calibrate`).
 
     from edge import synth
     s = synth.sequence(synth.SynthConfig(), seed=7)         # s.frames (T, 20, 7) float32, s.intervals

@@ -1,7 +1,7 @@
 """A kinematic hand in the SHREC'21 20-joint layout: per-person bone lengths, 26 joint angles with anatomical
 limits, and a palm pose; out come frames as the real files carry them (positions in metres, per-joint quaternions).
 
-The model is the one the real files obey (measured by `edge.synth.calibrate`):
+The model is the one the real files obey (measured by `edge.rig.synth.calibrate`):
 - every joint's quaternion is the rotation of the bone that starts there; the bone runs along its local x, its local
   -y faces the palm side and +z the thumb side; each *End joint repeats the quaternion of the joint before it;
 - the palm joint sits at the wrist end of the metacarpals; the finger roots (thumbA, indexA, ...) are fixed offsets

@@ -1,4 +1,4 @@
-"""The statistics the synthetic hand is built from: the schema of `stats.json`, which `edge.synth.calibrate` derives
+"""The statistics the synthetic hand is built from: the schema of `stats.json`, which `edge.rig.synth.calibrate` derives
 from the real SHREC'21 training set. Only compact numbers live here (bone lengths, per-class mean poses and
 joint-angle profiles, durations, amplitudes), never real frames.
 

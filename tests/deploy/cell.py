@@ -17,7 +17,7 @@ from pathlib import Path
 import zenoh
 
 from edge import acl, bus, cellspec, wire
-from edge.demo.processes import Children, wait_for_port
+from edge.rig.processes import Children, wait_for_port
 from tests.edge.netutil import free_port, wait_until
 
 DEPLOY = Path(__file__).resolve().parents[2] / "deploy"

@@ -12,9 +12,9 @@ from pathlib import Path
 import pytest
 
 from edge import acl, bus, wire
-from edge.demo import performance
-from edge.demo.config import ScriptConfig
-from edge.demo.processes import Children
+from edge.rig.demo import performance
+from edge.rig.demo.config import ScriptConfig
+from edge.rig.processes import Children
 from tests.edge.netutil import wait_until
 
 from .cell import CELL, COBOT, PASSWORDS, SHIPPED, Cell, client, refusals

@@ -17,8 +17,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from edge import bus, drill, wire
-from edge.demo.processes import Children
+from edge import bus, wire
+from edge.rig import drill
+from edge.rig.processes import Children
 from edge.runtime.publish import PublishConfig, StationBus
 from tests.edge.netutil import wait_until
 

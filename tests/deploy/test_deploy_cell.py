@@ -17,9 +17,9 @@ from pathlib import Path
 import pytest
 
 from edge import bus, cellspec, wire
-from edge.demo import performance
-from edge.demo.config import ScriptConfig
-from edge.demo.processes import Children, wait_for_port
+from edge.rig.demo import performance
+from edge.rig.demo.config import ScriptConfig
+from edge.rig.processes import Children, wait_for_port
 from tests.edge.netutil import free_port, wait_until
 
 from .cell import DEPLOY, Events

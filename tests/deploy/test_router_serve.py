@@ -12,7 +12,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from edge.demo.processes import Children, wait_for_port
+from edge.rig.processes import Children, wait_for_port
 from tests.edge.netutil import free_port
 
 from .cell import write_router as write_tcp_router

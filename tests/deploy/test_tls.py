@@ -12,9 +12,9 @@ import sys
 import pytest
 
 from edge import bus, certs
-from edge.demo import performance
-from edge.demo.config import ScriptConfig
-from edge.demo.processes import Children, wait_for_port
+from edge.rig.demo import performance
+from edge.rig.demo.config import ScriptConfig
+from edge.rig.processes import Children, wait_for_port
 from tests.edge.netutil import free_port, wait_until
 
 from .cell import CELL, COBOT

@@ -20,7 +20,7 @@ from edge import config as config_mod
 from edge import model as model_mod
 from edge import vocabulary, wire
 from edge.controller.config import ControllerConfig
-from edge.demo.config import DemoConfig
+from edge.rig.demo.config import DemoConfig
 from edge.errors import GesturelinkError, InputError
 from edge.runtime.base import Pacer, Sample
 from edge.runtime.config import RuntimeConfig, load_config

@@ -7,9 +7,9 @@ Per call (window models per window, stream models per step): torch eager fp32 wh
 fp32 and int8 on 1 and 2 threads, each in a process of its own (latency, load time, peak memory, file size); the
 whole recognizer per frame; the context (the published method's figure, the arithmetic limit of this box); the live
 loop; end to end through real processes over a loopback router; and the validation figures the models carry.
-edge.bench.run writes runs/benchmark.json, runs/benchmark.md and the pictures.
+edge.rig.bench.run writes runs/benchmark.json, runs/benchmark.md and the pictures.
 """
 
-from edge.bench.latency import recognizer_step, window_latency
+from edge.rig.bench.latency import recognizer_step, window_latency
 
 __all__ = ["recognizer_step", "window_latency"]

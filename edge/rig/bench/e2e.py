@@ -29,11 +29,11 @@ import zenoh
 from pydantic import Field
 
 from edge import bus, vocabulary, wire
-from edge.bench.latency import percentiles
+from edge.rig.bench.latency import percentiles
 from edge.config import Config
-from edge.demo.performance import Performance, write_labels
-from edge.demo.processes import Children, DemoError, start_router, wait_ready
-from edge.soak.monitor import Monitor
+from edge.rig.demo.performance import Performance, write_labels
+from edge.rig.processes import Children, DemoError, start_router, wait_ready
+from edge.rig.soak.monitor import Monitor
 
 
 class EndToEndConfig(Config):

@@ -9,7 +9,7 @@ BLAS reaches on a large dense product (fp32; an int8 kernel can beat it, which t
   counted for what they compute. The contract's training["macs"] (the exporter's count) is reported beside it
   when the file carries one.
 
-    python -m edge.bench.limit 512 30      (prints the rate as JSON; what `matmul_rate` runs)
+    python -m edge.rig.bench.limit 512 30      (prints the rate as JSON; what `matmul_rate` runs)
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ MATMUL_OPS = {"MatMul", "FusedMatMul", "Gemm", "FusedGemm", "MatMulInteger", "Ma
 def matmul_rate(n: int = 512, repeats: int = 30, timeout_s: float = 60.0) -> dict[str, Any]:
     """GFLOP/s (2 n^3 per product) of one core: the best and the median of `repeats` products after a warm-up."""
     env = {**os.environ, **ONE_THREAD}
-    done = subprocess.run([sys.executable, "-m", "edge.bench.limit", str(n), str(repeats)], env=env,
+    done = subprocess.run([sys.executable, "-m", "edge.rig.bench.limit", str(n), str(repeats)], env=env,
                           capture_output=True, text=True, timeout=timeout_s, check=True)
     return json.loads(done.stdout.strip().splitlines()[-1])
 
@@ -60,7 +60,7 @@ def graph_macs(path: Path) -> int:
     """Multiply-adds of one call of the model (a window, or a stream step), from one profiled ONNX Runtime run."""
     import onnxruntime as ort
 
-    from edge.bench.latency import model_call
+    from edge.rig.bench.latency import model_call
     from edge.model import OnnxModel
 
     with tempfile.TemporaryDirectory() as tmp:

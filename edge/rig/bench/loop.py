@@ -1,7 +1,7 @@
 """Can the loop keep up with a Leap on one core? A live-paced replay at the sensor's top rate (120 fps), resampled
 to the model's rate, through the real runtime (ONNX Runtime, decoder, Zenoh publishers), pinned to one CPU core.
 
-    gesturelink benchmark --out runs/benchmark.json      (edge.bench.run calls `run` for its "live loop" figures)
+    gesturelink benchmark --out runs/benchmark.json      (edge.rig.bench.run calls `run` for its "live loop" figures)
 
 `run` is a pure function returning a dict of figures: achieved sensor and model frame rates, lag from a frame's
 arrival to the end of its processing, and every stage's p50/p95/p99. "Keeps up" means nothing was dropped and the p99

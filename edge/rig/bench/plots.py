@@ -15,7 +15,7 @@ from typing import Any
 
 from PIL import Image, ImageDraw
 
-from edge.bench.report import CATEGORIES, validation_rows
+from edge.rig.bench.report import CATEGORIES, validation_rows
 from edge.plots import GRID, INK, PAPER, _save
 
 BAR, P95, P99, LIMIT, PUBLISHED = (90, 110, 190), (200, 160, 40), (200, 80, 60), (46, 139, 87), (120, 120, 120)

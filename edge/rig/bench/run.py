@@ -20,8 +20,8 @@ import numpy as np
 import onnxruntime as ort
 from pydantic import Field
 
-from edge.bench import latency, limit, report
-from edge.bench.variant import Variant, measure
+from edge.rig.bench import latency, limit, report
+from edge.rig.bench.variant import Variant, measure
 from edge.config import Config
 from edge.model import DEFAULT_MODEL, SHIPPED_MODELS, ModelContract, OnnxModel, check_file
 
@@ -101,7 +101,7 @@ def run(cfg: BenchConfig, progress: Callable[[str], None] = lambda step: None) -
     loops = loop_models(contracts)
     fig["live loops"] = []
     if cfg.live_s > 0:
-        from edge.runtime import bench as runtime_bench
+        from edge.rig.bench import loop as runtime_bench
 
         for live in loops:  # as the runtime publishes by default, then with every window's scores (worst case)
             for scores in (False, True):
@@ -168,8 +168,8 @@ def _end_to_end(cfg: BenchConfig, model: Path, rate_hz: float, progress) -> dict
         return {"model": model.name, "skipped": "not asked for (--e2e-pairs 0)"}
     if importlib.util.find_spec("pybullet") is None:
         return {"model": model.name, "skipped": "the controller's simulated cell needs the cell extra (pybullet)"}
-    from edge.bench import e2e  # the soak's monitor, and with it the soak's pictures: the cell extra
-    from edge.demo.processes import DemoError
+    from edge.rig.bench import e2e  # the soak's monitor, and with it the soak's pictures: the cell extra
+    from edge.rig.processes import DemoError
 
     progress(f"{model.name}: end to end, {cfg.e2e_pairs} CROSS/OK pair(s)")
     work = cfg.out.with_name(f"{cfg.out.stem}-e2e-{model.name.removesuffix('.onnx')}")  # recording, summary, logs
@@ -204,7 +204,7 @@ def write(out: Path, fig: dict[str, Any]) -> dict[str, Path]:
     written = {"json": out, "markdown": out.with_suffix(".md")}
     written["markdown"].write_text(report.markdown(fig) + "\n")
     if importlib.util.find_spec("PIL") is not None:
-        from edge.bench import plots
+        from edge.rig.bench import plots
 
         written |= plots.draw(fig, out)
     fig["written"] = {k: str(v) for k, v in written.items()}

@@ -6,7 +6,7 @@ running the model cost. ONNX Runtime allocates outside Python's heap, so tracema
 also keeps one variant's arena out of the next one's figures. Where the peak cannot be reset (not Linux), the peak
 since the start (ru_maxrss) is reported, and the growth is then a lower bound.
 
-    python -m edge.bench.variant '{"engine": "ort", "model": "models/gesture.int8.onnx", "threads": 1, ...}'
+    python -m edge.rig.bench.variant '{"engine": "ort", "model": "models/gesture.int8.onnx", "threads": 1, ...}'
 
 prints one JSON line of figures; `measure(variant)` runs it and reads that line.
 """
@@ -71,7 +71,7 @@ PASSIVE_OPENMP = {"OMP_WAIT_POLICY": "PASSIVE"}
 
 def measure(v: Variant) -> dict[str, Any]:
     """The variant's figures from its own process, or {"error": one line} when it failed."""
-    args = [sys.executable, "-m", "edge.bench.variant", v.model_dump_json()]
+    args = [sys.executable, "-m", "edge.rig.bench.variant", v.model_dump_json()]
     env = {**os.environ, **(PASSIVE_OPENMP if v.engine == "torch" and not v.spinning else {})}
     timeout_s = 3 * v.max_s + 120  # the warm-up, the recognizer and the imports besides the timed calls
     try:
@@ -86,7 +86,7 @@ def measure(v: Variant) -> dict[str, Any]:
 
 
 def _ort(v: Variant) -> tuple[Any, Any, dict[str, Any]]:
-    from edge.bench.latency import model_call, unit
+    from edge.rig.bench.latency import model_call, unit
     from edge.model import OnnxModel, OrtConfig
 
     model = OnnxModel(v.model, OrtConfig(intra_op_threads=v.threads, allow_spinning=v.spinning))
@@ -97,7 +97,7 @@ def _ort(v: Variant) -> tuple[Any, Any, dict[str, Any]]:
 
 
 def main(spec: str) -> dict[str, Any]:
-    from edge.bench import latency
+    from edge.rig.bench import latency
 
     v = Variant.model_validate_json(spec)
     if v.engine == "torch":

@@ -22,8 +22,8 @@ import zenoh
 
 from edge import bus, wire
 from edge.captions import task as _task
-from edge.demo.config import DemoConfig
-from edge.demo.performance import Performance
+from edge.rig.demo.config import DemoConfig
+from edge.rig.demo.performance import Performance
 
 log = logging.getLogger(__name__)
 

@@ -12,9 +12,10 @@ import logging
 from dataclasses import dataclass
 from pathlib import Path
 
-from edge import synth, vocabulary
+from edge import vocabulary
+from edge.synth.sequence import scripted
 from edge.decoder import DecodedGesture
-from edge.demo.config import ScriptConfig
+from edge.rig.demo.config import ScriptConfig
 from edge.detect import detect_sequence
 from edge.model import OnnxModel
 from edge.runtime import recording
@@ -55,7 +56,7 @@ def write(script: ScriptConfig, path: Path) -> Performance:
 
 def write_labels(labels: list[str], gaps_s: float | list[float], seed: int, path: Path) -> Performance:
     """Any gestures in this order (edge.synth.scripted: `gaps_s` before each and after the last), as a recording."""
-    s = synth.scripted(labels, gaps_s=gaps_s, seed=seed)
+    s = scripted(labels, gaps_s=gaps_s, seed=seed)
     source = {"type": "synthetic", "scripted": labels, "gaps_s": gaps_s, "seed": seed}
     with recording.RecordingWriter(path, recording.make_header(source, FRAME_RATE_HZ)) as writer:
         for i, frame in enumerate(s.frames):
@@ -68,7 +69,7 @@ def write_labels(labels: list[str], gaps_s: float | list[float], seed: int, path
 
 def rehearse(model: Path | OnnxModel, script: ScriptConfig) -> tuple[tuple[Performed, ...], list[DecodedGesture]]:
     """The script's gestures and what the runtime's recognizer finds in the same frames, offline."""
-    s = synth.scripted(script.labels, gaps_s=script.gaps_s, seed=script.seed)
+    s = scripted(script.labels, gaps_s=script.gaps_s, seed=script.seed)
     return performed(s.intervals), detect_sequence(model if isinstance(model, OnnxModel) else OnnxModel(model),
                                                    s.frames)
 

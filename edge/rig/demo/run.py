@@ -28,10 +28,10 @@ from typing import Any
 from edge import bus
 from edge.controller.config import GrammarConfig
 from edge.errors import GesturelinkError
-from edge.demo.config import DemoConfig
-from edge.demo.observer import Observer
-from edge.demo.performance import Performance, write
-from edge.demo.processes import Child, Children, DemoError, free_port, start_router, wait_for_port, wait_ready
+from edge.rig.demo.config import DemoConfig
+from edge.rig.demo.observer import Observer
+from edge.rig.demo.performance import Performance, write
+from edge.rig.processes import Child, Children, DemoError, free_port, start_router, wait_for_port, wait_ready
 
 log = logging.getLogger(__name__)
 

@@ -3,7 +3,7 @@ seconds, gives it back, and again, for as long as it is told; when the edge runt
 the model recognised), the operator there confirms with a keyboard resume from that station. Every command it sends
 must be answered (accepted or rejected) and every accepted task done; what is not is a lost command.
 
-    python -m edge.soak.operator runs/soak/operator.json     # written by `gesturelink soak`; report beside it
+    python -m edge.rig.soak.operator runs/soak/operator.json     # written by `gesturelink soak`; report beside it
 
 It reacts to what the cobot reports (CobotState, CobotEvent), so it never asks for what cannot be: a tool is fetched
 only from its slot, returned only once delivered. A rejection (the runtime's own fetch took the tool first, a stale
@@ -26,7 +26,7 @@ from pydantic import Field
 
 from edge import bus, wire
 from edge.config import Config
-from edge.soak.config import OperatorConfig
+from edge.rig.soak.config import OperatorConfig
 
 log = logging.getLogger(__name__)
 

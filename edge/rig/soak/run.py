@@ -5,9 +5,9 @@ count of everything on the bus.
     controller  gesturelink controller --mode client ... --action-log OUT/actions.jsonl   (the pybullet cell inside)
     runtime     gesturelink run --config OUT/runtime.toml       (station s1: a synthetic hand at real time, all 17
                 gestures at random, scores on; what it recognises goes to the controller like any station's input)
-    operator    python -m edge.soak.operator OUT/operator.json  (station s2: fetch, keep, return, again, by keyboard
+    operator    python -m edge.rig.soak.operator OUT/operator.json  (station s2: fetch, keep, return, again, by keyboard
                 commands; it confirms the holds the runtime's station makes)
-    soak        this process: the independent subscriber (edge.soak.monitor), RSS and CPU of every process and the
+    soak        this process: the independent subscriber (edge.rig.soak.monitor), RSS and CPU of every process and the
                 status queries every 10 s
 
 The run fails on any gap or duplicate on any key, any lost command (sent and never seen on the bus, seen and never
@@ -29,13 +29,13 @@ from typing import Any
 import zenoh
 
 from edge import bus, wire
-from edge.demo.processes import Child, Children, DemoError, start_router, wait_ready
+from edge.rig.processes import Child, Children, DemoError, start_router, wait_ready
 from edge.errors import GesturelinkError
-from edge.soak.config import SoakConfig
-from edge.soak.monitor import Monitor
-from edge.soak.operator import OperatorJob
-from edge.soak.procstat import CpuMeter, sample
-from edge.soak.summary import picture, summarise
+from edge.rig.soak.config import SoakConfig
+from edge.rig.soak.monitor import Monitor
+from edge.rig.soak.operator import OperatorJob
+from edge.rig.soak.procstat import CpuMeter, sample
+from edge.rig.soak.summary import picture, summarise
 
 log = logging.getLogger(__name__)
 
@@ -90,7 +90,7 @@ def _system(cfg: SoakConfig, kids: Children, monitor: Monitor, timeline: list, e
         _wait(lambda: cfg.station in up, runtime, kids, pump, cfg.startup_timeout_s)
         echo(f"[{time.monotonic() - started:6.1f} s] edge runtime up at {cfg.station} (pid {runtime.proc.pid})")
         job = _operator_job(cfg, endpoint, run_s)
-        operator = kids.start("operator", [str(job)], may_exit=True, module="edge.soak.operator")
+        operator = kids.start("operator", [str(job)], may_exit=True, module="edge.rig.soak.operator")
         _wait(lambda: cfg.operator.station in up, operator, kids, pump, cfg.startup_timeout_s)
         echo(f"[{time.monotonic() - started:6.1f} s] operator up at {cfg.operator.station} (pid {operator.proc.pid});"
              f" soaking for {cfg.minutes:g} min")

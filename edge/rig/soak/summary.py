@@ -6,10 +6,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from edge.demo.processes import Children
-from edge.soak import plot
-from edge.soak.config import SoakConfig
-from edge.soak.monitor import Monitor
+from edge.rig.processes import Children
+from edge.rig.soak import plot
+from edge.rig.soak.config import SoakConfig
+from edge.rig.soak.monitor import Monitor
 
 FLOOR_S = 60.0  # s over which the lowest RSS is taken, after warm-up and at the end
 # the p99s drawn over time: the runtime's frame lag and inference, the controller's input age and physics step

@@ -1,6 +1,6 @@
 """Derive the synthetic hand's statistics from the real SHREC'21 training set, and write them as stats.json.
 
-    python -m edge.synth.calibrate --data data/training_set --out edge/synth/stats.json
+    python -m edge.rig.synth.calibrate --data data/training_set --out edge/synth/stats.json
 
 What is kept is compact: means, spreads and quantiles over many frames and instances (bone lengths, per-class mean
 poses, per-class joint-angle profiles at a few knots, durations, amplitudes). No real frame is stored. The run is
@@ -20,7 +20,7 @@ import numpy as np
 from edge import shrec, vocabulary
 from edge.skeleton import EDGES
 from edge.synth import rotations as rot
-from edge.synth.measure import (
+from edge.rig.synth.measure import (
     HOLD_TRIM,
     RATE,
     Recording,
@@ -33,7 +33,8 @@ from edge.synth.measure import (
     spread,
     wander,
 )
-from edge.synth.profiles import boundary_stats, gesture_stats, layout_stats
+from edge.sensor.check import band_rms
+from edge.rig.synth.profiles import boundary_stats, gesture_stats, layout_stats
 from edge.synth.stats import SENSOR_BAND_HZ, STATS_PATH, TREMOR_BAND_HZ
 from edge.vocabulary import Category
 
@@ -96,16 +97,6 @@ def rest_stats(recs: list[Recording]) -> dict:
             "shape_weights": rounded(np.bincount(_nearest(x, centres), minlength=REST_SHAPES) / len(x), 3),
             "dwell_frames": quantiles(dwell), "fidget_deg": round(float(fidget[0]), 2),
             "fidget_rate_deg_s": round(float(fidget[1]), 1), "wander": wander(segments)}  # fmt: skip
-
-
-def band_rms(x: np.ndarray, band: tuple[float, float]) -> np.ndarray:
-    """Per-column RMS of `x` (T, C), detrended, in a frequency band (Hz) at 50 Hz."""
-    t = np.arange(len(x))[:, None] / (len(x) - 1)
-    x = x - (x[0] + (x[-1] - x[0]) * t)  # the line through the ends: the FFT then sees no step at the wrap
-    spec = np.fft.rfft(x, axis=0)
-    f = np.fft.rfftfreq(len(x), 1 / RATE)
-    spec[(f < band[0]) | (f >= band[1])] = 0
-    return np.sqrt(np.mean(np.fft.irfft(spec, len(x), axis=0) ** 2, 0))
 
 
 def noise_stats(recs: list[Recording]) -> dict:

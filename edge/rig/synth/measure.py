@@ -1,4 +1,4 @@
-"""Measuring real sequences for `edge.synth.calibrate`: the sequences decomposed by the kinematic hand, and the
+"""Measuring real sequences for `edge.rig.synth.calibrate`: the sequences decomposed by the kinematic hand, and the
 summaries every statistic is made of (quantiles, spreads, mean rotations, wander RMS), rounded for stats.json."""
 
 from __future__ import annotations

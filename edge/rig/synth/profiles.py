@@ -1,4 +1,4 @@
-"""Per-class measurements for `edge.synth.calibrate`: each gesture's mean profile (a held shape, or joint angles
+"""Per-class measurements for `edge.rig.synth.calibrate`: each gesture's mean profile (a held shape, or joint angles
 and palm path at knots over normalised time), its spreads, its repeated motion, and how it joins the hand around it.
 """
 
@@ -10,7 +10,7 @@ import numpy as np
 
 from edge import shrec, vocabulary
 from edge.synth import rotations as rot
-from edge.synth.measure import (
+from edge.rig.synth.measure import (
     HOLD_TRIM,
     RATE,
     Recording,

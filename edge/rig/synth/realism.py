@@ -1,6 +1,6 @@
 """A realism self-check (not a test): per-class statistics of synthetic and real gestures, side by side.
 
-    python -m edge.synth.realism --data data/training_set --sequences 100 --seed 0
+    python -m edge.rig.synth.realism --data data/training_set --sequences 100 --seed 0
 
 Per class, medians over instances of: duration (s); palm speed (m/s); finger spread (the fingertips' mean distance
 from their centroid, cm); finger speed (the fingertips' speed relative to the palm, m/s). Computed from the frames

@@ -12,8 +12,8 @@ import sys
 
 import pytest
 
-from edge.bench import report
-from edge.bench.run import shipped_models
+from edge.rig.bench import report
+from edge.rig.bench.run import shipped_models
 
 
 @pytest.fixture(scope="module")
@@ -98,6 +98,6 @@ def test_validation_figures_print_beside_speed(quick):
     assert text.count("| stream | 1 | int8 | 0 | 0.975 | 0.020 | 0.950 | 380 / 520 | 120 / 260 | - | 120 / 260 |") == 1
     assert f"no validation figures in {first}" not in text
     assert all(f"no validation figures in {name}" in text for name in rest)
-    from edge.bench import plots
+    from edge.rig.bench import plots
 
     assert plots.accuracy(report.validation_rows(fig["validation"])[0]).size[1] > 0

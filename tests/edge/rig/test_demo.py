@@ -12,10 +12,10 @@ from pathlib import Path
 
 import pytest
 
-from edge.demo import DemoConfig
-from edge.demo.observer import Observer
-from edge.demo.performance import write
-from edge.demo.run import verdict
+from edge.rig.demo import DemoConfig
+from edge.rig.demo.observer import Observer
+from edge.rig.demo.performance import write
+from edge.rig.demo.run import verdict
 
 REPO = Path(__file__).resolve().parents[2]
 MODEL = Path(os.environ.get("GESTURELINK_DEMO_MODEL", REPO / "models" / "gesture.int8.onnx"))
@@ -110,8 +110,8 @@ def _gesture(label, seq):
 
 @pytest.mark.skipif(not MODEL.is_file(), reason=f"no {MODEL} yet (make train writes it)")
 def test_rehearsing_many_operators_counts_the_exact_ones():
-    from edge.demo import performance
-    from edge.demo.config import ScriptConfig
+    from edge.rig.demo import performance
+    from edge.rig.demo.config import ScriptConfig
     from edge.model import OnnxModel
 
     r = demo("--rehearse", "--seed", 5, "--operators", 3, "--model", MODEL, timeout=120)

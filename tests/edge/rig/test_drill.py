@@ -13,8 +13,8 @@ import sys
 import threading
 from pathlib import Path
 
-from edge import drill
-from edge.demo.processes import wait_for_port
+from edge.rig import drill
+from edge.rig.processes import wait_for_port
 from tests.edge.netutil import wait_until
 
 

@@ -3,9 +3,9 @@
 import pytest
 
 from edge.controller.config import ControllerConfig
-from edge.controller.kpi import Intent, KpiConfig, format_table, run_mode
+from edge.rig.kpi import Intent, KpiConfig, format_table, run_mode
 
-from .messages import FAST_ROBOT
+from tests.edge.controller.messages import FAST_ROBOT
 
 STEP_S = 1 / 240  # an input is taken at the next physics step
 SCENARIO = (Intent("fetch tool 3 to s1", "s1", ("select 3", "fetch"), "delivered", None, 0.5),

@@ -6,7 +6,8 @@ import numpy as np
 from edge import shrec
 from edge.detect import detect_sequence
 from edge.model import OnnxModel
-from edge.runtime import bench, recording
+from edge.rig.bench import loop as bench
+from edge.runtime import recording
 from edge.runtime.base import Sample
 from edge.runtime.config import load_config
 from edge.runtime.loop import run

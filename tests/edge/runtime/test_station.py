@@ -9,7 +9,7 @@ import zenoh
 
 from edge import bus, wire
 from edge.runtime.config import load_config
-from edge.demo.performance import write_labels
+from edge.rig.demo.performance import write_labels
 from edge.runtime.loop import Loop, load_model, run
 from edge.runtime.publish import StationBus
 from edge.runtime.source import open_source

@@ -2,10 +2,10 @@
 soak`, not part of `make test`)."""
 
 from edge import wire
-from edge.soak.config import OperatorConfig, SoakConfig
-from edge.soak.monitor import Monitor
-from edge.soak.operator import Operator, OperatorJob
-from edge.soak.summary import _processes
+from edge.rig.soak.config import OperatorConfig, SoakConfig
+from edge.rig.soak.monitor import Monitor
+from edge.rig.soak.operator import Operator, OperatorJob
+from edge.rig.soak.summary import _processes
 
 SHA = "ab" * 32
 GESTURE_KEY = "gesturelink/c1/s1/gesture"
