@@ -146,7 +146,6 @@ class Decoder:
         self._history: deque[np.ndarray] = deque(maxlen=self.cfg.smoothing)
         self._active: _Active | None = None
         self._candidate: tuple[int, int, int] | None = None  # (class index, count, first window end)
-        self.last_decision: Decision | None = None
         return closed
 
     def step(self, probs: np.ndarray, end_frame: int) -> list[DecoderEvent]:
@@ -158,8 +157,7 @@ class Decoder:
         rule. What it decides depends on the thresholds and the smoothing alone, never on the state machine."""
         self._history.append(np.asarray(probs, dtype=np.float32))
         smoothed = self._history[0] if len(self._history) == 1 else np.mean(self._history, axis=0)
-        d = self.last_decision = decide(smoothed, self.thresholds)
-        return d
+        return decide(smoothed, self.thresholds)
 
     def advance(self, d: Decision, end_frame: int) -> list[DecoderEvent]:
         """The state machine: the window ending at `end_frame` decided `d`; the events that causes."""

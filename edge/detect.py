@@ -36,7 +36,7 @@ def detect_stream(model: OnnxModel, frames, rate_hz: float = shrec.FRAME_RATE_HZ
     for t, frame in zip(times, frames):
         for sample in glitches.push(Sample(t, frame, 0.0), t, frame):
             for item in resampler.push(sample):  # on the file's grid: each frame passes unchanged, a hole is filled
-                events.extend(rec.reset() if isinstance(item, Reset) else rec.push(item.joints, item.index + 1))
+                events.extend(rec.reset() if isinstance(item, Reset) else rec.push(item.joints, item.index + 1).events)
     glitches.finish()
     events.extend(rec.finish())
     return pair_events(events), glitches

@@ -12,10 +12,12 @@ Either way the shared decoder turns the window probabilities into events.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from edge import features
-from edge.decoder import Decoder, DecoderConfig, DecoderEvent
+from edge.decoder import Decision, Decoder, DecoderConfig, DecoderEvent
 from edge.model import OnnxModel
 from edge.skeleton import NUM_JOINTS
 from edge.timing import StageTimer
@@ -60,6 +62,24 @@ class StreamState:
         return probs[0] if self._count >= W else None
 
 
+@dataclass(frozen=True)
+class Step:
+    """What one pushed frame did: the window it completed and scored, if one was due (its number from 0 since the
+    recognizer started, its probabilities and the decoder's decision on it), and the events the decoder emitted."""
+
+    window: int | None = None  # None: no window ended at this frame
+    probs: np.ndarray | None = None  # (num_classes,) probabilities of that window
+    decision: Decision | None = None
+    events: tuple[DecoderEvent, ...] = ()
+
+    @property
+    def scored(self) -> bool:
+        return self.window is not None
+
+
+NOTHING = Step()  # a frame that completed no window
+
+
 class Recognizer:
     def __init__(self, model: OnnxModel, decoder: DecoderConfig | None = None, timer: StageTimer | None = None):
         c = model.contract
@@ -71,8 +91,7 @@ class Recognizer:
         # one contiguous slice. (A stream model keeps its own tokens instead.)
         self._ring = np.zeros((2 * c.window, NUM_JOINTS, features.CHANNELS), dtype=np.float32) \
             if self._stream is None else None
-        self.windows = 0
-        self.last_probs: np.ndarray | None = None
+        self._windows = 0  # windows scored so far: the next one's number
         self._count = 0
         self._prev: np.ndarray | None = None
 
@@ -83,22 +102,23 @@ class Recognizer:
             self._stream.reset()
         return self.decoder.reset()
 
-    def push(self, frame: np.ndarray, frame_index: int) -> list[DecoderEvent]:
-        """Add one (20, >=3) frame at `frame_index` (1-based, the model's frame rate); events it causes."""
+    def push(self, frame: np.ndarray, frame_index: int) -> Step:
+        """Add one (20, >=3) frame at `frame_index` (1-based, the model's frame rate); what that did."""
         with self.timer.section("window"):
             f = features.frame_features(frame[None], previous=self._prev)[0]
             self._prev = frame
             x = self._next_window(f) if self._stream is None else None
         if self._stream is None and x is None:
-            return []
+            return NOTHING
         with self.timer.section("infer"):
             probs = self.model.infer(x)[0] if self._stream is None else self._stream.push(f)
         if probs is None:  # a stream model between windows
-            return []
+            return NOTHING
         with self.timer.section("decode"):
-            self.windows += 1
-            self.last_probs = probs
-            return self.decoder.step(probs, frame_index)
+            decision = self.decoder.decide_next(probs)
+            events = self.decoder.advance(decision, frame_index)
+        self._windows += 1
+        return Step(self._windows - 1, probs, decision, tuple(events))
 
     def _next_window(self, f: np.ndarray) -> np.ndarray | None:
         """A window model: `f` into the ring; the (1, W, 20, 9) window ending at it when one is due, else None."""

@@ -16,7 +16,7 @@ import logging
 import os
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 
@@ -26,7 +26,7 @@ from edge import frames, glitch, vocabulary, wire
 from edge.decoder import DecoderEvent
 from edge.errors import InputError
 from edge.model import OnnxModel, load_model as load_checked
-from edge.recognizer import Recognizer
+from edge.recognizer import Recognizer, Step
 from edge.runtime.base import Sample, Source
 from edge.runtime.config import RuntimeConfig
 from edge.runtime.publish import StationBus
@@ -195,14 +195,13 @@ class Loop:
             log.info("Sensor frames again at t=%d us: recognizing", frame.time_us)
             self.refresh_status()
         self.mirrored = frame.mirrored
-        windows = self.recognizer.windows
-        events = self.recognizer.push(frame.joints, frame.index + 1)  # the recognizer counts frames from 1
-        self._emit(events, frame)  # first: a gesture never waits for the window's scores to be serialised
-        if self.recognizer.windows != windows:
+        step = self.recognizer.push(frame.joints, frame.index + 1)  # the recognizer counts frames from 1
+        self._emit(step.events, frame)  # first: a gesture never waits for the window's scores to be serialised
+        if step.scored:
             self.counters["windows"] += 1
             if self.cfg.publish.scores:
                 with self.timer.section("publish"):
-                    self.station.publish_scores(self._scores(frame))
+                    self.station.publish_scores(self._scores(frame, step))
 
     def _publish_hand(self, sample: Sample) -> None:
         """The sensor's frame as it came (before resampling: what the sensor sees), at most hand_rate_hz of sensor
@@ -227,7 +226,7 @@ class Loop:
             self.counters["no_sensor"] = 1
             self.refresh_status()  # "no sensor" goes out now, not at the next frame, which may be hours away
 
-    def _emit(self, events: list[DecoderEvent], frame: Frame | None) -> None:
+    def _emit(self, events: Sequence[DecoderEvent], frame: Frame | None) -> None:
         """Publish each onset (the moment the operator's gesture is reported); offsets only close it locally."""
         for ev in events:
             if ev.kind != "onset":
@@ -259,10 +258,10 @@ class Loop:
             model_sha256=self.model.sha256,
         )
 
-    def _scores(self, frame: Frame) -> wire.WindowScores:
-        probs = np.clip(np.asarray(self.recognizer.last_probs, dtype=np.float64), 0.0, 1.0)
+    def _scores(self, frame: Frame, step: Step) -> wire.WindowScores:
+        probs = np.clip(np.asarray(step.probs, dtype=np.float64), 0.0, 1.0)
         return wire.WindowScores(
-            cell=self.cfg.cell, station=self.cfg.station, window=self.recognizer.windows - 1,
+            cell=self.cfg.cell, station=self.cfg.station, window=step.window,
             end_frame=frame.index + 1, end_time_us=max(0, int(round(frame.time_us))), probabilities=probs.tolist(),
         )
 

@@ -102,14 +102,15 @@ def test_recognizer_events_are_the_same_with_either_model_and_after_a_reset(pair
     b = detect_sequence(OnnxModel(paths["window"]), pad)
     assert a == b and len(a) > 0
     # a reset mid-stream (a lost hand) starts both over at the same frame
-    ra, rb = Recognizer(OnnxModel(paths["stream3"])), Recognizer(OnnxModel(paths["window"]))
-    for rec in (ra, rb):
-        for i, f in enumerate(pad[:50], 1):
-            rec.push(f, i)
+    scored = []
+    for rec in (Recognizer(OnnxModel(paths["stream3"])), Recognizer(OnnxModel(paths["window"]))):
+        steps = [rec.push(f, i) for i, f in enumerate(pad[:50], 1)]
         rec.reset()
-        for i, f in enumerate(pad[50:], 51):
-            rec.push(f, i)
-    assert ra.windows == rb.windows and np.abs(ra.last_probs - rb.last_probs).max() < 1e-5
+        steps += [rec.push(f, i) for i, f in enumerate(pad[50:], 51)]
+        scored.append([s for s in steps if s.scored])
+    a, b = scored
+    assert [s.window for s in a] == [s.window for s in b] == list(range(len(a))) and len(a) > 0
+    assert np.abs(a[-1].probs - b[-1].probs).max() < 1e-5
 
 
 def test_a_stream_model_whose_graph_disagrees_with_its_contract_is_refused(pair, tmp_path):

@@ -3,9 +3,11 @@ recognized exactly as a fresh stream would be; the benchmark returns its figures
 
 import numpy as np
 
-from edge import shrec
+from edge import shrec, vocabulary
+from edge.decoder import decide_windows, pair_events
 from edge.detect import detect_sequence
 from edge.model import OnnxModel
+from edge.recognizer import Recognizer
 from edge.rig.bench import loop as bench
 from edge.runtime import recording
 from edge.runtime.base import Sample
@@ -34,6 +36,26 @@ def test_a_lost_hand_resets_and_each_segment_decodes_like_a_fresh_stream(tmp_pat
     expected += [(g.label, g.start + 220, g.reported_frame + 220) for g in second]  # frame numbers are sensor time
     live = [(e.label, e.onset_frame, e.detection_frame) for e in result.events]
     assert sorted(live) == sorted(expected) and live
+
+
+def test_the_recognizer_returns_what_each_frame_did(tiny_model, sequence):
+    """Each push says whether a window ended there, its number, probabilities and decision, and the events: the
+    events of all the pushes are what detect finds, the decisions what the decoder decides on those windows."""
+    frames = shrec.read_sequence(sequence / "sequences" / "1.txt")[:300]
+    model = OnnxModel(tiny_model)
+    c = model.contract
+    rec = Recognizer(model)
+    steps = [rec.push(f, i) for i, f in enumerate(frames, 1)]
+    at = [i for i, s in enumerate(steps, 1) if s.scored]
+    assert at[0] >= c.window and set(np.diff(at)) == {c.stride}
+    scored = [s for s in steps if s.scored]
+    assert [s.window for s in scored] == list(range(len(scored)))
+    assert all(s.probs.shape == (len(vocabulary.CLASSES),) for s in scored)
+    assert not any(s.events or s.probs is not None or s.decision for s in steps if not s.scored)
+    assert [s.decision for s in scored] == decide_windows(np.stack([s.probs for s in scored]), model.thresholds,
+                                                          c.decoder)
+    events = [e for s in steps for e in s.events] + rec.finish()
+    assert pair_events(events) == detect_sequence(model, frames) and events
 
 
 def test_benchmark_returns_its_figures(tiny_model):
