@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import logging
 from collections import Counter, deque
+from dataclasses import dataclass
 from typing import Iterable
 
 from edge import wire
@@ -37,6 +38,29 @@ DEADMAN = "deadman"  # hold reason: the station's heartbeat fell silent, or it r
 AUTOMATIC = (LOST, DEADMAN)  # holds the controller made itself; the station's resume ends them once cleared
 STALL_NOTE_US = 100_000  # a controller gap this long before a deadman check is named in the hold's reason
 NO_STATION = "?"  # a keyboard command that names no station: refused by the gate, reported without one
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """The grammar's state at one moment, for status, the CobotState and the display: copies, never live views."""
+
+    selections: dict[str, wire.PendingSelection]  # station -> its pending tool selection, with when it expires
+    holds: dict[str, tuple[str, ...]]  # station -> what holds the cobot for it, first cause first
+    hold_reasons: tuple[str, ...]  # the same, one line per station, as a person reads it
+    queue: tuple[wire.CobotCommand, ...]  # tasks waiting, next first
+    running: wire.CobotCommand | None
+    counters: dict[str, int]  # what the grammar decided: accepted, rejected, stale, duplicate, deadman, ...
+    silent: dict[str, str]  # station -> why the deadman counts it as silent now
+    alive: frozenset[str]  # stations whose liveliness token is up
+
+    @property
+    def busy(self) -> bool:
+        """A task runs or waits (holding counts: the task is only paused)."""
+        return self.running is not None or bool(self.queue)
+
+    def holds_wire(self) -> dict[str, str]:
+        """station -> its hold reasons joined by '+', the first cause first (CobotState.holds)."""
+        return {s: "+".join(whys) for s, whys in self.holds.items()}
 
 
 class Grammar:
@@ -287,20 +311,24 @@ class Grammar:
             if not mine:
                 del self.holds[item.station]
         if self.holds:
-            left = ", ".join(self.hold_reasons())
+            left = ", ".join(self._hold_reasons())
             return self._reject(item, now_us, f"still held: {left}")
         cmd = self._command("resume", None, item.station, item.origin, item.seq, now_us)
         self._out.append(cmd)
         self._event("resumed", now_us, cmd, reason=f"{item.what} from {item.station}")
         self._issue(now_us)
 
-    def hold_reasons(self) -> list[str]:
+    def _hold_reasons(self) -> list[str]:
         """What holds the cobot now, one line per station (its reasons, the first cause first)."""
         return [", ".join(_held(s, w) for w in whys) for s, whys in self.holds.items()]
 
-    def holds_wire(self) -> dict[str, str]:
-        """station -> its hold reasons joined by '+', the first cause first (CobotState.holds)."""
-        return {s: "+".join(whys) for s, whys in self.holds.items()}
+    def snapshot(self) -> Snapshot:
+        selections = {station: wire.PendingSelection(tool=s.tool, cause_seq=s.cause_seq,
+                                                     expires_time_us=s.made_us + round(s.timeout_s * 1e6))
+                      for station, s in self.selection.items()}
+        return Snapshot(selections, {s: tuple(whys) for s, whys in self.holds.items()}, tuple(self._hold_reasons()),
+                        tuple(self.queue), self.running, dict(self.counters), dict(self.silent),
+                        frozenset(self.alive))
 
     def _cleared(self, station: str, why: str) -> bool:
         """An automatic hold whose cause is gone: the station is alive again, or heard again."""

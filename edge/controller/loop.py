@@ -15,7 +15,7 @@ from typing import IO, Any
 from edge import captions, wire
 from edge.cell.robot import Robot, RobotBusy, Skill
 from edge.controller.config import ControllerConfig
-from edge.controller.grammar import Grammar, Output
+from edge.controller.grammar import Grammar, Output, Snapshot
 
 log = logging.getLogger(__name__)
 
@@ -105,14 +105,15 @@ class ControlLoop:
                                              "tool_in_hand": state.tool_in_hand, "tool_at": state.tool_at})
         return done
 
+    def snapshot(self) -> Snapshot:
+        """The grammar's state now (selections, holds, queue, running task, counters, silent stations)."""
+        return self.grammar.snapshot()
+
     def state_message(self, now_us: int) -> wire.CobotState:
         """The robot's state and the grammar's (pending selections, holds, queue), for observers and the display."""
-        g = self.grammar
-        selections = {station: wire.PendingSelection(tool=s.tool, cause_seq=s.cause_seq,
-                                                     expires_time_us=s.made_us + round(s.timeout_s * 1e6))
-                      for station, s in g.selection.items()}
+        g = self.snapshot()
         return self.robot.state().to_wire(self.cfg.cell, self.cfg.cobot, now_us).model_copy(
-            update={"selections": selections, "holds": g.holds_wire(), "queued": len(g.queue)})
+            update={"selections": g.selections, "holds": g.holds_wire(), "queued": len(g.queue)})
 
     def captions(self) -> tuple[str, str, str]:
         """What the operator display shows now: the gesture recognised, the last command, the cobot's mode."""
@@ -123,7 +124,7 @@ class ControlLoop:
     @property
     def busy(self) -> bool:
         """A task runs or waits (holding counts: the task is only paused)."""
-        return self.grammar.running is not None or bool(self.grammar.queue)
+        return self.snapshot().busy
 
     # ---- outputs ---------------------------------------------------------------------------------------------------
 

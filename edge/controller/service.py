@@ -151,8 +151,7 @@ class ControllerService:
     def summary(self) -> dict[str, Any]:
         oversize = {f"oversize_{q}": n for q, n in self.inbox.oversize.items()}
         return {**self.counters, "oversize": sum(self.inbox.oversize.values()), **oversize,
-                **dict(self.loop.grammar.counters),
-                "latency_ms": self.timer.summary_ms()}
+                **self.loop.snapshot().counters, "latency_ms": self.timer.summary_ms()}
 
     def _drain(self) -> int:
         """Holds and liveliness first, then the latest heartbeats, then each station's inputs in turn; how many."""
@@ -276,11 +275,11 @@ class ControllerService:
     # ---- status ----------------------------------------------------------------------------------------------------
 
     def _prepare_status(self) -> None:
-        summary = {**self.counters, "oversize": sum(self.inbox.oversize.values()), **dict(self.loop.grammar.counters)}
-        g = self.loop.grammar
+        g = self.loop.snapshot()
+        summary = {**self.counters, "oversize": sum(self.inbox.oversize.values()), **g.counters}
         warnings = [f"deadman: {why}" for why in g.silent.values()]
         warnings += [f"deadman too short for {s}'s {src}: {p}" for (s, src), (_, p) in self._periods.items() if p]
-        warnings += [f"held: {why}" for why in g.hold_reasons()]
+        warnings += [f"held: {why}" for why in g.hold_reasons]
         reply = wire.StatusReply(component="controller", cell=self.cfg.cell, id=self.cfg.cobot,
                                  uptime_s=time.monotonic() - self._t0, counters=summary,
                                  latency_ms=self.timer.recent_ms(), warnings=warnings[:16])

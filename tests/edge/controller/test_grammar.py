@@ -27,7 +27,7 @@ def test_selection_then_grab_fetches_that_tool_to_that_station(g):
     out = g.gesture(gesture("GRAB", 2, T0_US + 400 * MS, "s1"), T0_US + 400 * MS)
     [cmd] = commands(out, "fetch")
     assert (cmd.tool, cmd.station, cmd.origin, cmd.cause_seq) == (2, "s1", "gesture", 2)
-    assert events(out, "accepted")[0].command_seq == cmd.seq and g.running == cmd
+    assert events(out, "accepted")[0].command_seq == cmd.seq and g.snapshot().running == cmd
 
 
 def test_expand_returns_the_tool_at_that_station(g):
@@ -68,7 +68,7 @@ def test_rejections_say_why(g):
     for seq, (label, reason) in enumerate(cases):
         [ev] = events(g.gesture(gesture(label, seq, T0_US), T0_US), "rejected")
         assert (ev.reason, ev.cause_seq, ev.station) == (reason, seq, "s1")
-    assert g.running is None and g.counters["rejected"] == 4
+    assert g.snapshot().running is None and g.snapshot().counters["rejected"] == 4
 
 
 def test_a_selection_expires(g):
@@ -98,7 +98,7 @@ def test_a_hold_is_applied_whatever_its_age_or_clock(g, published_ms, arrives_ms
     [hold] = commands(out, "hold")
     assert hold.station == "s1" and not events(out, "rejected")
     assert events(out, "held")[0].reason == f"CROSS from s1 (applied although {why})"
-    assert g.counters["hold_stale"] == 1
+    assert g.snapshot().counters["hold_stale"] == 1
 
 
 def test_a_hold_is_applied_even_as_a_duplicate_and_from_the_keyboard(g):
@@ -107,7 +107,7 @@ def test_a_hold_is_applied_even_as_a_duplicate_and_from_the_keyboard(g):
     out = g.gesture(gesture("CROSS", 3, T0_US + 700 * MS), T0_US + 700 * MS)  # the same seq again
     assert commands(out, "hold") and "applied although duplicate" in events(out, "held")[0].reason
     out = g.request(key_command("hold", 9, T0_US), T0_US + 2_000 * MS)  # a keyboard hold, 2 s stale
-    assert commands(out, "hold") and g.counters["hold_duplicate"] == 1 and g.counters["hold_stale"] == 1
+    assert commands(out, "hold") and g.snapshot().counters["hold_duplicate"] == 1 and g.snapshot().counters["hold_stale"] == 1
 
 
 def test_the_deadman_holds_the_task_of_a_station_that_falls_silent(g):
@@ -136,12 +136,12 @@ def test_a_manual_hold_outlives_its_stations_loss_and_only_that_station_releases
     fetch_two(g)
     g.request(key_command("hold", 1, T0_US + 600 * MS), T0_US + 600 * MS)
     out = g.liveliness("s1", False, T0_US + 700 * MS)  # the runtime restarts: its loss adds to the hold
-    assert events(out, "held")[0].reason == "station s1 lost" and g.holds == {"s1": ["hold", "lost"]}
+    assert events(out, "held")[0].reason == "station s1 lost" and g.snapshot().holds == {"s1": ("hold", "lost")}
     g.liveliness("s1", True, T0_US + 900 * MS)
     out = g.request(key_command("resume", 1, T0_US + 1_000 * MS, "s2"), T0_US + 1_000 * MS)
     assert not commands(out) and events(out, "rejected")[0].reason == "still held: hold from s1, station s1 lost"
     out = g.request(key_command("resume", 2, T0_US + 1_100 * MS), T0_US + 1_100 * MS)
-    assert commands(out, "resume") and not g.holds
+    assert commands(out, "resume") and not g.snapshot().holds
 
 
 def test_a_deadman_hold_says_when_the_controller_itself_stalled_and_watches_each_source(g):
@@ -171,7 +171,7 @@ def test_a_duplicate_is_never_executed(g):
     out = g.gesture(gesture("GRAB", 2, T0_US + 500 * MS), T0_US + 600 * MS)  # the same seq 2 again
     assert not commands(out)
     assert events(out, "rejected")[0].reason == "duplicate: gesture seq 2 from s1 was already seen"
-    assert g.counters["duplicate"] == 1
+    assert g.snapshot().counters["duplicate"] == 1
 
 
 def test_losing_a_station_holds_its_running_task(g):
@@ -201,9 +201,9 @@ def test_tasks_run_one_at_a_time_and_queued_tasks_of_a_lost_station_are_dropped(
     out = g.gesture(gesture("GRAB", 4, T0_US + 1_700 * MS, "s2"), T0_US + 1_700 * MS)
     assert "station s2 already has tool 3" in events(out, "rejected")[0].reason  # planned: tool 3 goes there first
     out = g.liveliness("s2", False, T0_US + 2_000 * MS)
-    assert events(out, "rejected")[0].reason == "station s2 lost before fetch 3 -> s2 started" and not g.queue
+    assert events(out, "rejected")[0].reason == "station s2 lost before fetch 3 -> s2 started" and not g.snapshot().queue
     out = g.robot("done", T0_US + 5_000 * MS)
-    assert events(out, "done") and not commands(out) and g.running is None
+    assert events(out, "done") and not commands(out) and g.snapshot().running is None
 
 
 def test_the_next_task_is_issued_when_the_cobot_reports_done(g):
@@ -226,7 +226,7 @@ def test_a_hold_while_idle_is_honoured_and_blocks_new_tasks_until_resumed(g):
     out = g.gesture(gesture("CROSS", 1, T0_US), T0_US)
     assert commands(out, "hold")
     out = fetch_two(g, seq=2, t=T0_US + 100 * MS)
-    assert not commands(out, "fetch") and len(g.queue) == 1
+    assert not commands(out, "fetch") and len(g.snapshot().queue) == 1
     assert events(out, "accepted")[-1].reason == "fetch 2 -> s1 queued (cobot held)"
     out = g.gesture(gesture("OK", 4, T0_US + 700 * MS), T0_US + 700 * MS)
     assert [c.action for c in commands(out)] == ["resume", "fetch"]
@@ -251,7 +251,7 @@ def test_a_failed_task_drops_the_queue(g):
     g.gesture(gesture("GRAB", 4, T0_US + 800 * MS, "s2"), T0_US + 800 * MS)
     out = g.robot("failed", T0_US + 2_000 * MS, reason="grasp of tool 2 missed")
     assert events(out, "failed")[0].reason == "grasp of tool 2 missed"
-    assert events(out, "rejected")[0].reason == "dropped: fetch 2 -> s1 failed" and not g.queue
+    assert events(out, "rejected")[0].reason == "dropped: fetch 2 -> s1 failed" and not g.snapshot().queue
 
 
 def test_grammar_config_refuses_unknown_and_ambiguous_gestures():
@@ -262,3 +262,25 @@ def test_grammar_config_refuses_unknown_and_ambiguous_gestures():
     custom = Grammar(GrammarConfig(tools={"V": 1}, fetch="PINCH"), CELL, COBOT, ["s1"])
     custom.gesture(gesture("V", 1, T0_US), T0_US)
     assert commands(custom.gesture(gesture("PINCH", 2, T0_US), T0_US), "fetch")[0].tool == 1
+
+
+def test_the_snapshot_holds_the_whole_grammar_state_and_is_a_copy(g):
+    """One snapshot feeds the status, the CobotState and the display: selections with their expiry, holds with
+    their reasons, the queue, the running task, the counters and the silent stations."""
+    fetch_two(g)  # s1's fetch runs
+    g.gesture(gesture("THREE", 1, T0_US + 600 * MS, "s2"), T0_US + 600 * MS)
+    g.heartbeat("s2", True, T0_US)
+    t = T0_US + 700 * MS
+    g.request(key_command("fetch", 9, t, station="s2", tool=4), t)  # queued behind s1's
+    g.gesture(gesture("CROSS", 3, t + 1, "s1"), t + 1)
+    g.tick(T0_US + 1_000 * MS)  # s2 silent for 1000 ms: longer than the deadman allows
+    snap = g.snapshot()
+    assert snap.running.action == "fetch" and snap.running.station == "s1" and snap.busy
+    assert [(c.action, c.tool, c.station) for c in snap.queue] == [("fetch", 4, "s2")]
+    assert snap.selections["s2"].tool == 3
+    assert snap.selections["s2"].expires_time_us == T0_US + 600 * MS + round(GrammarConfig().selection_timeout_s * 1e6)
+    assert snap.holds == {"s1": ("CROSS",)} and snap.hold_reasons == ("CROSS from s1",)
+    assert snap.holds_wire() == {"s1": "CROSS"} and list(snap.silent) == ["s2"]
+    assert snap.counters["accepted"] == 4 and snap.counters["deadman"] == 1
+    g.gesture(gesture("OK", 4, t + 2, "s1"), t + 2)  # the grammar moves on; the snapshot taken before does not
+    assert snap.holds == {"s1": ("CROSS",)} and not g.snapshot().holds

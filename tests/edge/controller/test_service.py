@@ -74,5 +74,5 @@ def test_stations_alive_before_the_controller_started_are_seen(endpoint):
         cfg = ControllerConfig(cell=CELL, cobot=COBOT, robot=FAST_ROBOT, zenoh=bus.ZenohConfig(connect=[endpoint]))
         with ControllerService(cfg) as svc:
             svc.run(duration_s=1.0)
-            assert svc.loop.grammar.alive == {"s2"}
+            assert svc.loop.snapshot().alive == {"s2"}
         token.undeclare()
