@@ -72,6 +72,9 @@ class Grammar:
         self.running: wire.CobotCommand | None = None
         self.holds: dict[str, list[str]] = {}  # station -> what holds it, oldest first: hold inputs, LOST, DEADMAN
         self.alive: set[str] = set()
+        # stations whose token went away: a heartbeat read after that (sent before the exit, read late) arms no
+        # deadman until the station is back, or it would hold the cell for a station already known to be gone
+        self.gone: set[str] = set()
         # (station, source) -> when its last heartbeat with a working sensor / of any kind was read (us)
         self.heard: dict[tuple[str, str], int] = {}
         self.heard_any: dict[tuple[str, str], int] = {}
@@ -116,7 +119,7 @@ class Grammar:
     def heartbeat(self, station: str, sensor_ok: bool, now_us: int, source: str = "runtime") -> list[Output]:
         """A heartbeat of `station`'s `source` (runtime | keyboard) was read now (the controller's clock: the
         sender's is never trusted here)."""
-        if station not in self.gate.stations:
+        if station not in self.gate.stations or station in self.gone:
             return self._flush()
         who = (station, source)
         if who not in self.heard_any:
@@ -134,6 +137,7 @@ class Grammar:
     def liveliness(self, station: str, alive: bool, now_us: int) -> list[Output]:
         if alive:
             self.alive.add(station)
+            self.gone.discard(station)
             self.gate.forget(station)
             log.info("station %s alive", station)
             return self._flush()
@@ -143,6 +147,7 @@ class Grammar:
             self.heard_any.pop(who, None)
         self.silent.pop(station, None)
         self.alive.discard(station)
+        self.gone.add(station)
         self.selection.pop(station, None)
         log.warning("station %s lost", station)
         for cmd in [c for c in self.queue if c.station == station]:

@@ -187,6 +187,19 @@ def test_losing_a_station_holds_its_running_task(g):
     assert commands(out, "resume")
 
 
+def test_a_heartbeat_read_after_its_station_was_lost_arms_no_deadman(g):
+    g.liveliness("s1", True, T0_US)
+    g.heartbeat("s1", True, T0_US)
+    fetch_two(g)
+    out = g.liveliness("s1", False, T0_US + 1_000 * MS)  # the runtime exits ...
+    assert events(out, "held")[0].reason == "station s1 lost"
+    g.heartbeat("s1", True, T0_US + 1_010 * MS)  # ... and its last heartbeat is read after the token's removal
+    assert not events(g.tick(T0_US + 1_500 * MS), "held")  # no second, deadman, hold for a station already gone
+    g.liveliness("s1", True, T0_US + 2_000 * MS)  # back: watched again
+    g.heartbeat("s1", True, T0_US + 2_000 * MS)
+    assert events(g.tick(T0_US + 2_300 * MS), "held")[0].reason.startswith("deadman: station s1 silent for 300 ms")
+
+
 def test_losing_another_station_does_not_hold(g):
     fetch_two(g, "s1")
     assert not commands(g.liveliness("s2", False, T0_US + 1_000 * MS))
