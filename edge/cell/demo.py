@@ -8,23 +8,21 @@ from __future__ import annotations
 
 import logging
 import time
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from edge.cell.config import SimCellConfig
-from edge.cell.robot import Skill, open_robot
+from edge.cell.robot import Skill
 from edge.cell.sim import SimCell, tool_error_m
 
 log = logging.getLogger(__name__)
 
 
-def fetch_and_return(cfg: SimCellConfig, tool: int, station: str, record: Path | None = None,
-                     max_s: float = 120.0) -> dict[str, Any]:
+def fetch_and_return(cfg: SimCellConfig, tool: int, station: str, max_s: float = 120.0) -> dict[str, Any]:
     """Fetch `tool` to `station`, return it, and report each skill's simulated and wall time, the tool's final
     distance from its slot and the arm's distance from home."""
-    cell = open_robot(cfg, record)
+    cell = SimCell(cfg)  # the sim itself, not any Robot: the figures are the simulated arm's
     rows = []
     try:
         for skill in (Skill("fetch", tool, station), Skill("return", tool, station)):

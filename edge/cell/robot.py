@@ -1,7 +1,8 @@
 """The cobot boundary: what the controller needs from any robot, simulated or real.
 
-The controller speaks only this Protocol. `SimCell` (edge.cell.sim) implements it in pybullet; a driver for a real
-arm implements the same five methods and nothing upstream changes.
+The controller speaks only this Protocol, and opens a robot only through edge.cell.factory.open_robot(cfg).
+`SimCell` (edge.cell.sim) implements it in pybullet, `MockRobot` (edge.cell.mock) without physics; a driver for a
+real arm implements the same methods and nothing upstream changes.
 """
 
 from __future__ import annotations
@@ -66,44 +67,44 @@ class RobotState:
 
 
 class Robot(Protocol):
-    """The contract. All calls come from one thread; `step` is the only one that takes time."""
+    """The contract. All calls come from one thread (the controller's loop); only `step` lets time pass. A robot
+    acts on nothing but these calls: it never starts a skill, leaves a hold or moves while idle by itself."""
 
-    time_s: float  # the robot's own clock: simulated seconds for the sim, monotonic seconds for hardware
+    time_s: float  # the robot's own clock, s from when it stood ready: simulated for the sim, monotonic for hardware
 
     def step(self, dt_s: float) -> list[Report]:
-        """Advance the robot by dt_s and return what the running skill reported during it."""
+        """Let dt_s of the robot's time pass (the sim steps its physics in whole time steps, carrying the rest) and
+        return what the running skill reported meanwhile, in order: `started` on its first motion, `delivered` or
+        `returned` when the tool is released at its goal, then `done` when the arm is free; or `failed` (with the
+        reason), after which `state().mode` is "fault" until the next `start`. Holding, nothing advances."""
         ...
 
     def start(self, skill: Skill) -> None:
-        """Begin `skill`. Raises RobotBusy while a skill runs or the robot holds: the controller sequences tasks."""
+        """Begin `skill`; its reports come from later `step`s. Raises RobotBusy while a skill runs or the robot
+        holds (the controller sequences tasks, so that is a controller bug). A skill whose preconditions do not
+        hold as the robot measures them now (the tool not in its slot, an unknown station) is not refused here: it
+        fails, and the next `step` reports `failed` with the reason."""
         ...
 
     def hold(self) -> None:
-        """Software protective stop: motion freezes now, the running skill pauses. Idempotent."""
+        """Software protective stop: motion freezes now, within this call, and the running skill pauses; no skill
+        may start until `resume`. Idempotent: a hold while holding changes nothing."""
         ...
 
     def resume(self) -> None:
-        """Leave the hold; a paused skill continues from where it froze. Idempotent."""
+        """Leave the hold; a paused skill continues from where it froze (re-planned from there, never from where
+        it was when the hold came). Idempotent: a resume while not holding changes nothing."""
         ...
 
     def state(self) -> RobotState:
+        """What the robot measures now: mode, task, the tool in hand, where every tool is (`tool_at`: its slot,
+        the gripper, a station or the bench, measured, not inferred from the skills that ran), joints and TCP."""
         ...
 
     def close(self) -> None:
+        """Release the robot (and write what it recorded); no call may follow."""
         ...
 
 
 class RobotBusy(RuntimeError):
     """start() while a skill runs or while holding: a controller bug, never an operator error."""
-
-
-def open_robot(cfg, record=None) -> Robot:
-    """The robot a controller config describes (`cfg.type`), opened: the one place a Robot is constructed. `sim`,
-    the pybullet cell, is the only type today; pybullet is imported only here, when a cell is opened."""
-    if cfg.type == "sim":
-        from pathlib import Path
-
-        from edge.cell.sim import SimCell
-
-        return SimCell(cfg, record=Path(record) if record else None)
-    raise ValueError(f"robot type {cfg.type!r}: no driver")  # unreachable: the config's union admits only these

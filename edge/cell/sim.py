@@ -13,8 +13,6 @@ from __future__ import annotations
 
 import logging
 import math
-from pathlib import Path
-
 import numpy as np
 import pybullet as p
 
@@ -33,7 +31,7 @@ RESTING_Z_TOLERANCE_M = 0.01  # a tool more than 1 cm above its surface is not "
 
 
 class SimCell:
-    def __init__(self, cfg: SimCellConfig | None = None, record: Path | None = None):
+    def __init__(self, cfg: SimCellConfig | None = None):
         self.cfg = cfg or SimCellConfig()
         self.client = scene_mod.connect(self.cfg.gui)
         self.scene = scene_mod.build(self.client, self.cfg)
@@ -50,8 +48,7 @@ class SimCell:
         self._fault: str | None = None
         self._reports: list[Report] = []
         self._debt_s = 0.0
-        self.recorder = GifRecorder(self.client, self.cfg.record) if record else None
-        self._record_path = record
+        self.recorder = GifRecorder(self.client, self.cfg.record) if self.cfg.record.path else None
         for _ in range(round(SETTLE_S / self.cfg.time_step_s)):
             self._physics_step()
         self.time_s, self.steps = 0.0, 0  # the cell's clock starts once it stands ready
@@ -96,8 +93,8 @@ class SimCell:
                           tcp_m=tuple(round(float(v), 5) for v in self.arm.ee_position()))
 
     def close(self) -> None:
-        if self.recorder is not None and self._record_path is not None:
-            self.recorder.save(self._record_path, self.cfg.time_step_s)
+        if self.recorder is not None:
+            self.recorder.save(self.cfg.record.path, self.cfg.time_step_s)
         self.arm.close()
         p.disconnect(self.client)
         log.info("closed pybullet client %d after %.2f s simulated", self.client, self.time_s)

@@ -9,17 +9,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Callable, Protocol
+from typing import Callable, Protocol
 
 import numpy as np
 import pybullet as p
 
+from edge.cell.arm import Arm
+from edge.cell.config import SimCellConfig
 from edge.cell.motion import FINGER_OPEN_M, Segment
 from edge.cell.robot import ReportKind, Skill
-from edge.cell.scene import BENCH_TOP_Z, RACK_TOP_Z
-
-if TYPE_CHECKING:
-    from edge.cell.sim import SimCell
+from edge.cell.scene import BENCH_TOP_Z, RACK_TOP_Z, Scene
 
 GRASP_DEPTH_M = 0.035  # grasp point this far below the tool's top: finger pads on the tool, hand clear of it
 PLACE_CLEARANCE_M = 0.004  # a tool is released this high above its surface and drops the rest
@@ -34,10 +33,24 @@ class SkillFailed(RuntimeError):
     pass
 
 
-class Primitive(Protocol):
-    def begin(self, cell: SimCell) -> None: ...
+class Cell(Protocol):
+    """What the skills use of the cell that runs them (edge.cell.sim.SimCell), named here so that the skills need
+    not import the cell that imports them."""
 
-    def tick(self, cell: SimCell, dt: float) -> bool:
+    cfg: SimCellConfig
+    arm: Arm
+    scene: Scene
+    held: int | None  # the tool fixed to the hand
+
+    def held_offset(self) -> np.ndarray: ...
+
+    def report(self, kind: ReportKind, reason: str | None = None) -> None: ...
+
+
+class Primitive(Protocol):
+    def begin(self, cell: Cell) -> None: ...
+
+    def tick(self, cell: Cell, dt: float) -> bool:
         """Advance by dt; True when finished. Raises SkillFailed with a one-line reason."""
         ...
 
@@ -51,17 +64,17 @@ class _Move:
     _seg: Segment | None = field(default=None, repr=False, kw_only=True)
     _waited: float = field(default=0.0, kw_only=True)
 
-    def plan(self, cell: SimCell) -> Segment:
+    def plan(self, cell: Cell) -> Segment:
         raise NotImplementedError
 
-    def begin(self, cell: SimCell) -> None:
+    def begin(self, cell: Cell) -> None:
         self._waited = 0.0
         try:
             self._seg = self.plan(cell)
         except RuntimeError as e:
             raise SkillFailed(f"{self.what}: {e}") from None
 
-    def tick(self, cell: SimCell, dt: float) -> bool:
+    def tick(self, cell: Cell, dt: float) -> bool:
         if not cell.arm.track(self._seg, dt):
             return False
         error = float(np.max(np.abs(cell.arm.joints() - cell.arm.q_cmd)))
@@ -77,9 +90,9 @@ class _Move:
 class MoveTo(_Move):
     """A straight Cartesian line of the grasp point to a target computed when the move begins."""
 
-    target: Callable[[SimCell], Pose] | None = None
+    target: Callable[[Cell], Pose] | None = None
 
-    def plan(self, cell: SimCell) -> Segment:
+    def plan(self, cell: Cell) -> Segment:
         pos, yaw = self.target(cell)
         return cell.arm.plan_line(pos, yaw)
 
@@ -88,7 +101,7 @@ class MoveTo(_Move):
 class MoveHome(_Move):
     what: str = "home"
 
-    def plan(self, cell: SimCell) -> Segment:
+    def plan(self, cell: Cell) -> Segment:
         return cell.arm.plan(np.array(cell.cfg.home_joints_rad))
 
 
@@ -100,10 +113,10 @@ class Grip:
     tool: int
     _t: float = 0.0
 
-    def begin(self, cell: SimCell) -> None:
+    def begin(self, cell: Cell) -> None:
         pass  # resumes closing from the finger set-point where the hold froze it
 
-    def tick(self, cell: SimCell, dt: float) -> bool:
+    def tick(self, cell: Cell, dt: float) -> bool:
         self._t += dt
         if cell.arm.touching(self.tool):
             cell.arm.attach(self.tool)
@@ -124,10 +137,10 @@ class Release:
 
     _settled: float = 0.0
 
-    def begin(self, cell: SimCell) -> None:
+    def begin(self, cell: Cell) -> None:
         pass
 
-    def tick(self, cell: SimCell, dt: float) -> bool:
+    def tick(self, cell: Cell, dt: float) -> bool:
         if not cell.arm.move_fingers(FINGER_OPEN_M, dt):
             return False
         if cell.held is not None:
@@ -141,32 +154,32 @@ class Release:
 class Emit:
     kind: ReportKind
 
-    def begin(self, cell: SimCell) -> None:
+    def begin(self, cell: Cell) -> None:
         cell.report(self.kind)
 
-    def tick(self, cell: SimCell, dt: float) -> bool:
+    def tick(self, cell: Cell, dt: float) -> bool:
         return True
 
 
 # ---- targets -----------------------------------------------------------------------------------------------------
 
 
-def _travel(cell: SimCell, xy) -> Pose:
+def _travel(cell: Cell, xy) -> Pose:
     return (xy[0], xy[1], BENCH_TOP_Z + cell.cfg.travel_height_m), 0.0
 
 
-def _above_tool(tool: int) -> Callable[[SimCell], Pose]:
-    def target(cell: SimCell) -> Pose:
+def _above_tool(tool: int) -> Callable[[Cell], Pose]:
+    def target(cell: Cell) -> Pose:
         pos, yaw = _tool_grasp(cell, tool)
         return (pos[0], pos[1], BENCH_TOP_Z + cell.cfg.travel_height_m), yaw
     return target
 
 
-def _grasp(tool: int) -> Callable[[SimCell], Pose]:
+def _grasp(tool: int) -> Callable[[Cell], Pose]:
     return lambda cell: _tool_grasp(cell, tool)
 
 
-def _tool_grasp(cell: SimCell, tool: int) -> Pose:
+def _tool_grasp(cell: Cell, tool: int) -> Pose:
     (x, y, z), orn = cell.scene.tool_pose(tool)
     roll, pitch, yaw = p.getEulerFromQuaternion(orn)
     if abs(roll) > MAX_TILT_RAD or abs(pitch) > MAX_TILT_RAD:
@@ -177,17 +190,17 @@ def _tool_grasp(cell: SimCell, tool: int) -> Pose:
     return (x, y, z + spec.height / 2 - GRASP_DEPTH_M), yaw
 
 
-def _lift(cell: SimCell) -> Pose:
+def _lift(cell: Cell) -> Pose:
     x, y, _ = cell.arm.ik_position(cell.arm.q_cmd)
     return (x, y, BENCH_TOP_Z + cell.cfg.travel_height_m), 0.0
 
 
-def _place(xy, surface_z: float) -> Callable[[SimCell], Pose]:
+def _place(xy, surface_z: float) -> Callable[[Cell], Pose]:
     """Grasp-point pose that puts the held tool's base `PLACE_CLEARANCE_M` over (xy, surface_z), using the tool's
     offset from the grasp point as the move begins (so a tool gripped a little high or off-centre still lands where
     it should)."""
 
-    def target(cell: SimCell) -> Pose:
+    def target(cell: Cell) -> Pose:
         off = cell.held_offset()
         spec = cell.scene.spec(cell.held)
         return (xy[0] - off[0], xy[1] - off[1], surface_z + spec.height / 2 + PLACE_CLEARANCE_M - off[2]), 0.0
@@ -197,7 +210,7 @@ def _place(xy, surface_z: float) -> Callable[[SimCell], Pose]:
 # ---- skills ------------------------------------------------------------------------------------------------------
 
 
-def plan(cell: SimCell, skill: Skill) -> list[Primitive]:
+def plan(cell: Cell, skill: Skill) -> list[Primitive]:
     if skill.name == "home":
         return [MoveHome()]
     if skill.name == "fetch":

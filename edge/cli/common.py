@@ -101,10 +101,9 @@ _GUI = typer.Option(None, "--gui/--no-gui", help="pybullet's GUI (when a display
 
 
 def _controller_config(path: Optional[Path], flags: dict):
-    from edge.config import load
-    from edge.controller.config import ControllerConfig
+    from edge.controller.config import load_controller_config
 
-    return load(ControllerConfig, path, flags, section="controller")
+    return load_controller_config(path, flags)
 
 
 def _choice(enum_cls, value: str, flag: str):

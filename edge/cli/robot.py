@@ -11,6 +11,7 @@ from typing import Optional
 
 import typer
 
+from edge.cell.config import ROBOT_TYPES
 from edge.errors import GesturelinkError
 from edge.cli.common import (
     _ACTION_LOG, _CELL, _COBOT, _CONNECT, _CONTROLLER_CONFIG, _GUI, _LISTEN, _MODE, _RECORD, _ZENOH_CFG,
@@ -33,23 +34,30 @@ def controller(
     zenoh_cfg: Optional[list[str]] = _ZENOH_CFG,
     config: Optional[Path] = _CONTROLLER_CONFIG,
     action_log: Optional[Path] = _ACTION_LOG,
+    robot: Optional[str] = typer.Option(None, "--robot", help="the cobot: sim (the pybullet cell, the cell "
+                                        "extra) | mock (no physics: runs on an edge-only install); default: the "
+                                        "config's robot.type, else sim"),
     record: Optional[Path] = _RECORD,
     gui: Optional[bool] = _GUI,
     duration: Optional[float] = typer.Option(None, "--duration", help="s to serve (default: until Ctrl-C)"),
 ) -> None:
-    """Serve the cell controller: gestures and keyboard commands in, the simulated cobot's commands, state and
-    events out (gesturelink/<cell>/cobot/<id>/...), status on .../status.
+    """Serve the cell controller: gestures and keyboard commands in, the cobot's commands, state and events out
+    (gesturelink/<cell>/cobot/<id>/...), status on .../status.
 
     Example: gesturelink controller --cell cell1 --cobot arm1 --listen tcp/127.0.0.1:7447
     --action-log runs/actions.jsonl
     """
-    cfg = _controller_config(config, {"cell": cell, "cobot": cobot, "robot.gui": gui,
+    if robot is not None and robot not in ROBOT_TYPES:
+        raise GesturelinkError(f"--robot {robot!r}: choose one of {', '.join(ROBOT_TYPES)}")
+    cfg = _controller_config(config, {"cell": cell, "cobot": cobot, "robot.type": robot, "robot.gui": gui,
+                                      "robot.record.path": str(record) if record else None,
                                       **_bus_flags(mode, connect, listen, zenoh_config, zenoh_cfg)})
-    from edge.cell import sim  # noqa: F401  the cell extra, checked before the controller joins the bus
+    if cfg.robot.type == "sim":
+        from edge.cell import sim  # noqa: F401  the cell extra, checked before the controller joins the bus
     from edge.controller.service import serve  # after the config: a config error needs no physics engine
 
     _interrupt_on_stop()
-    summary = serve(cfg, duration, action_log, record)
+    summary = serve(cfg, duration, action_log)
     typer.echo(json.dumps(summary, indent=1))
 
 
@@ -69,9 +77,10 @@ def cell_demo(
     """
     from edge.cell.demo import fetch_and_return, format_result
 
-    cfg = _controller_config(config, {"robot.gui": gui, "robot.joint_speed_limit_rad_s": speed,
-                                      "robot.tool_speed_limit_m_s": tool_speed})
-    typer.echo(format_result(fetch_and_return(cfg.robot, tool, station, record)))
+    cfg = _controller_config(config, {"robot.type": "sim", "robot.gui": gui, "robot.joint_speed_limit_rad_s": speed,
+                                      "robot.tool_speed_limit_m_s": tool_speed,
+                                      "robot.record.path": str(record) if record else None})
+    typer.echo(format_result(fetch_and_return(cfg.robot, tool, station)))
 
 
 @cell_app.command("replay")
@@ -90,8 +99,8 @@ def cell_replay(
     """
     from edge.controller.replay import read_inputs, run as replay_run
 
-    cfg = _controller_config(config, {})
-    records = replay_run(cfg, read_inputs(inputs, round(latency_ms * 1000)), action_log, record, max_s)
+    cfg = _controller_config(config, {"robot.record.path": str(record) if record else None})
+    records = replay_run(cfg, read_inputs(inputs, round(latency_ms * 1000)), action_log, max_s)
     for rec in records:
         if rec["kind"] in ("command", "event"):
             what = rec.get("action") or rec.get("event")

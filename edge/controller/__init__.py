@@ -1,2 +1,2 @@
 """The cell controller: the command grammar (gate.py, grammar.py), the control loop over a Robot (loop.py), its Zenoh
-service (service.py), offline replay (replay.py), the keyboard baseline (keyboard.py) and the task KPIs (kpi.py)."""
+service (service.py), offline replay (replay.py) and the keyboard baseline (keyboard.py)."""

@@ -18,7 +18,8 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from edge import wire
-from edge.cell.robot import Robot, open_robot
+from edge.cell.factory import open_robot
+from edge.cell.robot import Robot
 from edge.controller.config import ControllerConfig
 from edge.controller.loop import ActionLog, ControlLoop
 from edge.errors import GesturelinkError, InputError, read_lines
@@ -69,10 +70,10 @@ def _parse(path, n: int, line: str, latency_us: int) -> Timed:
 
 
 def run(cfg: ControllerConfig, inputs: list[Timed], action_log: str | Path | None = None,
-        record: str | Path | None = None, max_sim_s: float = 300.0) -> list[dict[str, Any]]:
-    """Replay `inputs` (arrival-ordered) and return the action log records."""
+        max_sim_s: float = 300.0) -> list[dict[str, Any]]:
+    """Replay `inputs` (arrival-ordered) through the robot cfg.robot opens; the action log records."""
     alog = ActionLog(action_log)
-    cell = open_robot(cfg.robot, record)
+    cell = open_robot(cfg.robot)
     try:
         loop = ControlLoop(cfg, cell, alog)
         t0_us = inputs[0].arrival_us if inputs else 0

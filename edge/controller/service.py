@@ -10,11 +10,12 @@ Publishes:   gesturelink/<cell>/cobot/<id>/command, .../state (every state_perio
 Queryable:   gesturelink/<cell>/cobot/<id>/status (StatusReply).
 Liveliness:  gesturelink/<cell>/cobot/<id>/ready, declared once the loop runs (the runtime waits for it).
 
-The simulated cell runs in this process, behind the Robot Protocol, not as a second process on the command key:
+The robot (cfg.robot: the simulated cell, or the mock) runs in this process, behind the Robot Protocol, not as a
+second process on the command key:
 (1) a protective stop reaches the arm as a function call in the same loop iteration, with no network hop to lose
 or delay; (2) the controller and the cell share one clock, so the sequencing (next task on "done") never races a
 state message; (3) a replay is deterministic. The command key is still published, for observers, loggers and the
-KPI scripts. A real arm would replace SimCell with a driver implementing the same Protocol.
+KPI scripts. A real arm would be one more robot type, a driver implementing the same Protocol (edge.cell.factory).
 
 Callbacks only copy samples into the inbox (edge.controller.inbox: per-station bounded queues, holds first);
 everything else runs on the loop thread. Heartbeats are read right before every deadman check, and the time since
@@ -33,7 +34,7 @@ from typing import Any
 import zenoh
 
 from edge import bus, wire
-from edge.cell.robot import open_robot
+from edge.cell.factory import open_robot
 from edge.cellspec import deadman_problem
 from edge.controller.config import ControllerConfig
 from edge.controller.grammar import Output
@@ -51,7 +52,7 @@ MAX_MESSAGE_BYTES = 65_536
 
 
 class ControllerService:
-    def __init__(self, cfg: ControllerConfig, action_log: str | Path | None = None, record: str | Path | None = None):
+    def __init__(self, cfg: ControllerConfig, action_log: str | Path | None = None):
         self.cfg = cfg
         self.keys = {t: wire.cobot_key(cfg.cell, cfg.cobot, t) for t in ("command", "state", "event", "status",
                                                                           wire.READY)}
@@ -65,7 +66,6 @@ class ControllerService:
         # (station, source) -> (the heartbeat period it promised, ms, what is wrong with the deadman for it, or None)
         self._periods: dict[tuple[str, str], tuple[str, str | None]] = {}
         self._alog = ActionLog(action_log)
-        self._record = Path(record) if record else None
         self.status = bus.PreparedReply(self.keys["status"])
         self._stack: ExitStack | None = None
         self._t0 = time.monotonic()
@@ -90,7 +90,7 @@ class ControllerService:
                     priority=zenoh.Priority.INTERACTIVE_HIGH if urgent else zenoh.Priority.DATA,
                     congestion_control=zenoh.CongestionControl.BLOCK if urgent else zenoh.CongestionControl.DROP))
             stack.enter_context(self.status.declare(session))
-            self.cell = open_robot(self.cfg.robot, self._record)
+            self.cell = open_robot(self.cfg.robot)
             stack.callback(self.cell.close)
             stack.callback(self._alog.close)
             self.loop = ControlLoop(self.cfg, self.cell, self._alog)
@@ -291,6 +291,6 @@ def _now_us() -> int:
 
 
 def serve(cfg: ControllerConfig, duration_s: float | None = None, action_log: str | Path | None = None,
-          record: str | Path | None = None, stop: threading.Event | None = None) -> dict[str, Any]:
-    with ControllerService(cfg, action_log, record) as service:
+          stop: threading.Event | None = None) -> dict[str, Any]:
+    with ControllerService(cfg, action_log) as service:
         return service.run(duration_s, stop)

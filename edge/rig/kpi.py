@@ -29,7 +29,7 @@ from typing import Any, Literal
 from pydantic import Field
 
 from edge import vocabulary, wire
-from edge.cell.robot import open_robot
+from edge.cell.factory import open_robot
 from edge.config import Config
 from edge.controller.config import ControllerConfig
 from edge.controller.keyboard import ACTIONS, KeyboardConfig, KeyComposer

@@ -100,8 +100,9 @@ def test_a_fetch_of_a_tool_not_in_its_slot_fails_with_a_reason(cell):
 
 
 def test_record_writes_an_animated_gif(tmp_path):
-    cfg = FAST.model_copy(update={"record": FAST.record.model_copy(update={"every_n_steps": 60})})
-    cell = SimCell(cfg, record=tmp_path / "cell.gif")
+    cfg = FAST.model_copy(update={"record": FAST.record.model_copy(update={"every_n_steps": 60,
+                                                                          "path": tmp_path / "cell.gif"})})
+    cell = SimCell(cfg)
     cell.start(Skill("fetch", tool=4, station="s1"))
     cell.step(1.0)  # 4 frames
     cell.close()

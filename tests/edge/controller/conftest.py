@@ -11,7 +11,7 @@ from edge import bus, wire
 from edge.controller.config import ControllerConfig
 from edge.controller.service import ControllerService
 
-from .messages import CELL, COBOT, FAST_ROBOT
+from .messages import CELL, COBOT, MOCK_ROBOT
 
 
 def free_port() -> int:
@@ -27,8 +27,9 @@ def endpoint():
 
 @pytest.fixture
 def service(endpoint, tmp_path):
-    """The controller serving in its own thread (its pybullet clients live there), stopped and joined after."""
-    cfg = ControllerConfig(cell=CELL, cobot=COBOT, robot=FAST_ROBOT,
+    """The controller serving in its own thread, on the mock robot (what is tested here is the controller, not the
+    arm: tests/deploy and tests/edge/cell drive the sim), stopped and joined after."""
+    cfg = ControllerConfig(cell=CELL, cobot=COBOT, robot=MOCK_ROBOT,
                            zenoh=bus.ZenohConfig(listen=[endpoint]))
     stop, ready, result = threading.Event(), threading.Event(), {}
 

@@ -5,12 +5,14 @@ from __future__ import annotations
 import time
 
 from edge import vocabulary, wire
-from edge.cell.config import SimCellConfig
+from edge.cell.config import MockRobotConfig, SimCellConfig
 
 CELL, COBOT = "cell1", "arm1"
 T0_US = 1_700_000_000_000_000  # an epoch-like clock, as the edge boxes stamp published_time_us
 # faster than the safe defaults, so the tests stay short
 FAST_ROBOT = SimCellConfig(joint_speed_limit_rad_s=2.0, tool_speed_limit_m_s=1.0, settle_s=0.1)
+# the grammar, service and CLI tests need no physics: a task that runs 3 s, long enough to be held or lost
+MOCK_ROBOT = MockRobotConfig(task_s=3.0)
 
 
 def gesture(label: str, seq: int, t_us: int, station: str = "s1", cell: str = CELL) -> wire.GestureEvent:

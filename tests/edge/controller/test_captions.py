@@ -10,14 +10,13 @@ from edge.controller.loop import ControlLoop
 
 from .messages import FAST_ROBOT, T0_US, gesture
 
-CFG = ControllerConfig(robot=FAST_ROBOT.model_copy(update={"record": FAST_ROBOT.record.model_copy(
-    update={"every_n_steps": 24})}))
-
 
 def test_the_gif_frames_carry_gesture_command_and_mode(tmp_path):
-    cell = SimCell(CFG.robot, record=tmp_path / "cell.gif")
+    cfg = ControllerConfig(robot=FAST_ROBOT.model_copy(update={"record": FAST_ROBOT.record.model_copy(
+        update={"every_n_steps": 24, "path": tmp_path / "cell.gif"})}))
+    cell = SimCell(cfg.robot)
     try:
-        loop = ControlLoop(CFG, cell)
+        loop = ControlLoop(cfg, cell)
         assert loop.captions() == ("gesture: -", "command: -", "cobot: idle")
         loop.on_gesture(gesture("TWO", 1, T0_US), T0_US)
         loop.on_gesture(gesture("GRAB", 2, T0_US + 100_000), T0_US + 100_000)

@@ -1,4 +1,5 @@
-"""The controller over real Zenoh: two sessions on loopback, explicit endpoints, multicast scouting off."""
+"""The controller over real Zenoh: two sessions on loopback, explicit endpoints, multicast scouting off; the robot
+is the mock (edge.cell.mock), so every report the controller relays is the robot's own."""
 
 import json
 import logging
@@ -67,11 +68,11 @@ def test_stations_alive_before_the_controller_started_are_seen(endpoint):
     from edge.controller.config import ControllerConfig
     from edge.controller.service import ControllerService
 
-    from .messages import FAST_ROBOT
+    from .messages import MOCK_ROBOT
 
     with bus.open_session(bus.ZenohConfig(listen=[endpoint])) as session:
         token = session.liveliness().declare_token(wire.station_key(CELL, "s2", "alive"))  # kept: dropping undeclares
-        cfg = ControllerConfig(cell=CELL, cobot=COBOT, robot=FAST_ROBOT, zenoh=bus.ZenohConfig(connect=[endpoint]))
+        cfg = ControllerConfig(cell=CELL, cobot=COBOT, robot=MOCK_ROBOT, zenoh=bus.ZenohConfig(connect=[endpoint]))
         with ControllerService(cfg) as svc:
             svc.run(duration_s=1.0)
             assert svc.loop.snapshot().alive == {"s2"}
