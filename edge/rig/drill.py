@@ -36,7 +36,8 @@ import numpy as np
 import zenoh
 
 from edge import bus, vocabulary, wire
-from edge.rig.processes import Children, free_port, wait_for_port
+from edge.rig.harness import ControllerSpec, LocalCell, RuntimeSpec
+from edge.rig.processes import Children, free_port
 from edge.errors import GesturelinkError
 from edge.runtime import recording
 from edge.runtime.publish import PublishConfig, StationBus
@@ -77,7 +78,8 @@ def still_sensor(path: Path, seconds: float, rate_hz: float = 50.0) -> Path:
 
 
 class Cell:
-    """Router, controller and runtime processes for station s1, and this process's own session on the router."""
+    """The local cell (edge.rig.harness) for station s1: router, controller and runtime processes, and this
+    process's own session on the router, following the cobot's state and events as they arrive."""
 
     def __init__(self, out: Path, seconds: float, state_period_s: float = 0.02):
         self.out, self.seconds, self.state_period_s = out, seconds, state_period_s
@@ -95,45 +97,32 @@ class Cell:
             raise
 
     def _start(self) -> "Cell":
-        self.out.mkdir(parents=True, exist_ok=True)
-        kids = self.kids = self.stack.enter_context(Children(self.out / "logs"))
-        port = free_port()
-        self.ep = f"tcp/127.0.0.1:{port}"
-        router = kids.start("router", ["router", "--listen", self.ep])
-        wait_for_port(port, router, kids, 30)
-        conf = self.out / "controller.toml"
-        conf.write_text(f"[controller]\nstate_period_s = {self.state_period_s}\n")
+        state_key, event_key = (wire.cobot_key(CELL, COBOT, t) for t in ("state", "event"))
+        lc = self.stack.enter_context(LocalCell(self.out, CELL, cap_s=self.seconds + 120, record=(state_key,
+                                                                                                  event_key),
+                                                live=True))
+        self.kids, self.ep, self.session = lc.kids, lc.endpoint, lc.session
+        self._lock = lc.recorder.lock
+        lc.recorder.listen(self._sample)
         self.actions = self.out / "actions.jsonl"
-        kids.start("controller", ["controller", "--cell", CELL, "--cobot", COBOT, "--mode", "client", "--connect",
-                                  self.ep, "--config", str(conf), "--action-log", str(self.actions)])
+        lc.start(ControllerSpec(cell=CELL, cobot=COBOT, action_log=self.actions, state_period_s=self.state_period_s))
         sensor = still_sensor(self.out / "still.jsonl", self.seconds)
-        self.runtime = kids.start("runtime", ["run", "--source", "replay", "--input", str(sensor), "--speed", "1",
-                                              "--cell", CELL, "--station", STATION, "--mode", "client",
-                                              "--connect", self.ep])
-        self.session = self.stack.enter_context(bus.open_session(bus.ZenohConfig(mode="client", connect=[self.ep])))
-        self.session.declare_subscriber(wire.cobot_key(CELL, COBOT, "state"), self._state)
-        self.session.declare_subscriber(wire.cobot_key(CELL, COBOT, "event"), self._event)
+        self.runtime = lc.start(RuntimeSpec(cell=CELL, station=STATION, input=sensor))
         self.keys = self.session.declare_publisher(wire.station_key(CELL, STATION, "keys"), encoding=bus.JSON,
-                                                 express=True)
-        _wait(lambda: self.keys.matching_status.matching and self.states, 60, "the controller did not come up", kids)
+                                                   express=True)
+        _wait(lambda: self.keys.matching_status.matching and self.states, 60, "the controller did not come up",
+              self.kids)
         _wait(lambda: "deadman armed for station s1" in (self.out / "logs" / "controller.log").read_text(), 30,
-              "no heartbeat from the runtime reached the controller", kids)
+              "no heartbeat from the runtime reached the controller", self.kids)
         return self
 
     def __exit__(self, *exc: Any) -> None:
-        if getattr(self, "runtime", None) is not None and self.runtime.proc.poll() is None:
-            os.kill(self.runtime.proc.pid, signal.SIGCONT)  # a stopped process cannot handle the SIGINT that stops it
-        self.stack.close()
+        self.stack.close()  # a frozen runtime is continued before it is stopped (edge.rig.processes)
 
-    def _state(self, sample) -> None:
-        msg = wire.decode(wire.CobotState, sample.payload.to_bytes())
-        with self._lock:
-            self.states.append(msg)
-
-    def _event(self, sample) -> None:
-        msg = wire.decode(wire.CobotEvent, sample.payload.to_bytes())
-        with self._lock:
-            self.events.append(msg)
+    def _sample(self, key: str, payload: bytes, arrival_us: int) -> None:
+        kind = wire.CobotState if key.endswith("/state") else wire.CobotEvent
+        msg = wire.decode(kind, payload, key)
+        (self.states if kind is wire.CobotState else self.events).append(msg)  # under the recorder's lock
 
     def key(self, action: str, tool: int | None = None) -> int:
         self._seq += 1
@@ -291,7 +280,8 @@ def status_cost(minutes: float, calls: int = 200, echo: Callable[[str], None] = 
 
 def start_flooder(**args: Any) -> subprocess.Popen:
     """The flooding process (`_flood_main`'s arguments), started and ready: it floods from the next instant."""
-    proc = subprocess.Popen([sys.executable, "-m", "edge.rig.drill", json.dumps(args)], stdout=subprocess.PIPE, text=True)
+    proc = subprocess.Popen([sys.executable, "-m", "edge.rig.drill", json.dumps(args)], stdout=subprocess.PIPE,
+                            text=True)
     assert proc.stdout is not None
     if proc.stdout.readline().strip() != "ready":
         proc.kill()

@@ -1,4 +1,4 @@
-"""The demo's child processes: each a real `gesturelink` command in its own process, with its own log file, stopped
+"""The rig's child processes: each a real `gesturelink` command in its own process, with its own log file, stopped
 the way an operator stops it (SIGINT, then wait) and killed only when it does not stop.
 
     with Children(Path("runs/demo/logs")) as kids:
@@ -96,6 +96,7 @@ class Children:
         if child.proc.poll() is not None:
             child.stopped = f"had exited with status {child.proc.returncode}"
             return child.stopped
+        child.proc.send_signal(signal.SIGCONT)  # a stopped process (a drill's freeze) cannot handle the SIGINT
         child.proc.send_signal(signal.SIGINT)
         try:
             rc = child.proc.wait(timeout_s)

@@ -3,7 +3,7 @@
     router      gesturelink router --listen tcp/127.0.0.1:<free port>
     controller  gesturelink controller --mode client ... --action-log OUT/actions.jsonl   (the pybullet cell inside)
     runtime     gesturelink run --source replay --input OUT/e2e.jsonl --speed 1 ... --json OUT/run.json
-    subscriber  this process: a Zenoh client on gesturelink/<cell>/**, stamping each sample as it arrives
+    subscriber  this process: the harness's recorder on gesturelink/<cell>/**, each sample stamped as it arrives
 
 A synthetic operator (edge.synth.scripted) performs CROSS then OK, `pairs` times: the controller issues a hold and a
 resume for them at once (they bypass the task queue), so every recognised gesture has a command to time. Per
@@ -18,21 +18,18 @@ dynamic one) to that frame. Every process runs on this box and reads the same wa
 from __future__ import annotations
 
 import json
-import queue
 import time
 from collections.abc import Callable
-from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
 
-import zenoh
 from pydantic import Field
 
-from edge import bus, vocabulary, wire
+from edge import vocabulary, wire
 from edge.rig.bench.latency import percentiles
 from edge.config import Config
 from edge.rig.demo.performance import Performance, write_labels
-from edge.rig.processes import Children, DemoError, start_router, wait_ready
+from edge.rig.harness import ControllerSpec, DemoError, LocalCell, RuntimeSpec
 from edge.rig.soak.monitor import Monitor
 
 
@@ -49,69 +46,44 @@ class EndToEndConfig(Config):
     stop_timeout_s: float = Field(20.0, gt=0, description="s a process may take to exit after SIGINT")
 
 
-class StampedInbox(bus.BoundedInbox):
-    """BoundedInbox whose items carry the wall clock (Unix us) at which Zenoh handed the sample to this process."""
-
-    def __call__(self, sample: zenoh.Sample) -> None:
-        item = (str(sample.key_expr), sample.payload.to_bytes(), time.time_ns() // 1000)
-        try:
-            self.queue.put_nowait(item)
-        except queue.Full:
-            with self._lock:
-                self.drops += 1
-
-
 def run(model: Path, out: Path, cfg: EndToEndConfig, frame_rate_hz: float,
         echo: Callable[[str], None] = print) -> dict[str, Any]:
     """Run the four processes over the replay; the figures (per event, and their percentiles)."""
     out.mkdir(parents=True, exist_ok=True)
     perf = write_labels(["CROSS", "OK"] * cfg.pairs, cfg.gap_s, cfg.seed, out / "e2e.jsonl")
     received: list[tuple[str, bytes, int]] = []
-    kids = Children(out / "logs", cfg.stop_timeout_s)
-    with kids:
-        _system(model, out, cfg, perf, kids, received, echo)
+    cap = perf.duration_s + 4 * cfg.startup_timeout_s  # a process orphaned by a killed benchmark still ends
+    cell = LocalCell(out, cfg.cell, cap, cfg.startup_timeout_s, cfg.stop_timeout_s)
+    cell.recorder.listen(lambda *sample: received.append(sample))
+    with cell:
+        _system(model, out, cfg, perf, cell, received, echo)
     return analyse(model, out, cfg, perf, received, frame_rate_hz) | {
-        "processes": {c.name: c.stopped for c in kids.children}, "replay_s": round(perf.duration_s, 2)}
+        "processes": cell.stopped(), "replay_s": round(perf.duration_s, 2)}
 
 
-def _system(model: Path, out: Path, cfg: EndToEndConfig, perf: Performance, kids: Children,
+def _system(model: Path, out: Path, cfg: EndToEndConfig, perf: Performance, cell: LocalCell,
             received: list, echo: Callable[[str], None]) -> None:
-    cap = f"{perf.duration_s + 4 * cfg.startup_timeout_s:g}"  # a process orphaned by a killed benchmark still ends
-    started = time.monotonic()
-    _, endpoint = start_router(kids, cfg.startup_timeout_s, cap)
-    inbox = StampedInbox(65536)
-
-    def pump(timeout_s: float) -> None:
-        first = inbox.get(timeout_s)
-        received.extend(([first] if first else []) + inbox.drain())
-
-    with ExitStack() as stack:
-        session = stack.enter_context(bus.open_session(bus.ZenohConfig(mode="client", connect=[endpoint])))
-        stack.enter_context(session.declare_subscriber(f"{wire.ROOT}/{cfg.cell}/**", inbox))
-        controller = kids.start("controller", ["controller", "--cell", cfg.cell, "--cobot", cfg.cobot, "--mode",
-                                               "client", "--connect", endpoint, "--action-log",
-                                               str(out / "actions.jsonl"), "--duration", cap])
-        state = wire.cobot_key(cfg.cell, cfg.cobot, "state")
-        wait_ready(lambda: any(k == state for k, _, _ in received), controller, kids, pump, cfg.startup_timeout_s)
-        echo(f"end to end: router on {endpoint} and controller up after {time.monotonic() - started:.1f} s; "
-             f"replaying {perf.duration_s:.1f} s")
-        runtime = kids.start("runtime", ["run", "--source", "replay", "--input", str(perf.path), "--speed", "1",
-                                         "--cell", cfg.cell, "--station", cfg.station, "--mode", "client",
-                                         "--connect", endpoint, "--model", str(model), "--wait-for-subscriber",
-                                         "10", "--json", str(out / "run.json")], may_exit=True)
-        deadline = time.monotonic() + perf.duration_s + 2 * cfg.startup_timeout_s
-        while runtime.proc.poll() is None:
-            kids.check()
-            if time.monotonic() > deadline:
-                raise DemoError(f"runtime still replaying after {perf.duration_s:.0f} s of replay: "
-                                f"{runtime.last_line()} (log: {runtime.log_path})")
-            pump(0.05)
-        kids.check()  # a runtime that failed says so here
-        settle = time.monotonic() + cfg.settle_s
-        while time.monotonic() < settle:
-            pump(0.05)
-    if inbox.drops:
-        raise DemoError(f"the benchmark's subscriber dropped {inbox.drops} samples: its times are incomplete")
+    controller = cell.start(ControllerSpec(cell=cfg.cell, cobot=cfg.cobot, action_log=out / "actions.jsonl"))
+    state = wire.cobot_key(cfg.cell, cfg.cobot, "state")
+    cell.wait(lambda: cell.recorder.last(state) is not None, controller)
+    echo(f"end to end: router on {cell.endpoint} and controller up after {cell.elapsed_s():.1f} s; "
+         f"replaying {perf.duration_s:.1f} s")
+    runtime = cell.start(RuntimeSpec(cell=cfg.cell, station=cfg.station, input=perf.path, model=model,
+                                     wait_for_subscriber_s=10, json_out=out / "run.json", may_exit=True))
+    deadline = time.monotonic() + perf.duration_s + 2 * cfg.startup_timeout_s
+    while runtime.proc.poll() is None:
+        cell.check()
+        if time.monotonic() > deadline:
+            raise DemoError(f"runtime still replaying after {perf.duration_s:.0f} s of replay: "
+                            f"{runtime.last_line()} (log: {runtime.log_path})")
+        cell.pump(0.05)
+    cell.check()  # a runtime that failed says so here
+    settle = time.monotonic() + cfg.settle_s
+    while time.monotonic() < settle:
+        cell.pump(0.05)
+    if cell.recorder.drops:
+        raise DemoError(f"the benchmark's subscriber dropped {cell.recorder.drops} samples: its times are "
+                        "incomplete")
 
 
 # the figures, per event: (name, what it measures); each is ms from the completing frame's arrival at the source

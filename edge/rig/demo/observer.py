@@ -1,5 +1,5 @@
-"""The demo's observer: a Zenoh client like any other on the plant network, subscribed to everything under
-gesturelink/<cell>/ (gestures, cobot commands, state and events) and to the stations' liveliness. It turns what it
+"""The demo's observer: it reads the local cell's recorder (edge.rig.harness: a Zenoh client like any other on the
+plant network, subscribed to everything under gesturelink/<cell>/ and to the stations' liveliness). It turns what it
 sees into the timeline, in seconds since the replay started, and knows how far the story got.
 
 t = 0 is the replay's first frame. The runtime announces no such moment, so it is estimated: first as the arrival of
@@ -14,16 +14,14 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable
-from contextlib import ExitStack
 from dataclasses import dataclass, field
 from typing import Any
 
-import zenoh
-
-from edge import bus, wire
+from edge import wire
 from edge.captions import task as _task
 from edge.rig.demo.config import DemoConfig
 from edge.rig.demo.performance import Performance
+from edge.rig.harness import Recorder
 
 log = logging.getLogger(__name__)
 
@@ -49,7 +47,6 @@ class Entry:
 class Observer:
     def __init__(self, cfg: DemoConfig, perf: Performance, echo: Callable[[str], None] = print):
         self.cfg, self.perf, self.echo = cfg, perf, echo
-        self.inbox, self.alive_inbox = bus.BoundedInbox(4096), bus.BoundedInbox(64)
         self.t0_us: int | None = None
         self.entries: list[Entry] = []
         self.gestures: list[wire.GestureEvent] = []
@@ -60,13 +57,10 @@ class Observer:
         self._shown: tuple | None = None
         self._printing = False
 
-    def declare(self, session: zenoh.Session, stack: ExitStack) -> None:
-        everything = f"{wire.ROOT}/{self.cfg.cell}/**"
-        log.info("Declaring subscriber on '%s'", everything)
-        stack.enter_context(session.declare_subscriber(everything, self.inbox))
-        alive = wire.station_key(self.cfg.cell, self.cfg.station, "alive")
-        log.info("Declaring liveliness subscriber on '%s'", alive)
-        stack.enter_context(session.liveliness().declare_subscriber(alive, self.alive_inbox, history=True))
+    def listen(self, recorder: Recorder) -> None:
+        """Follow the cell's bus through its recorder: every message, the station's liveliness, and after each pump
+        the gestures of the script now due."""
+        recorder.listen(self.on_sample, self.on_alive, self._performed)
 
     def begin(self, header: str) -> None:
         """Print the header, what happened since t = 0, and from now on every entry as it comes."""
@@ -77,20 +71,17 @@ class Observer:
 
     # ---- input -----------------------------------------------------------------------------------------------------
 
-    def pump(self, timeout_s: float) -> None:
-        """Handle what arrived (waiting up to `timeout_s` for the first sample), then the gestures now due."""
-        for _, _, kind in self.alive_inbox.drain():
-            self._liveliness(kind == zenoh.SampleKind.PUT)
-        first = self.inbox.get(timeout_s)
-        for key, payload, _ in ([first] if first else []) + self.inbox.drain():
-            try:
-                self._message(key, payload)
-            except wire.WireError as e:
-                log.warning("observer skipped a message: %s", e)
-        self._performed()
+    def on_sample(self, key: str, payload: bytes, arrival_us: int) -> None:
+        try:
+            self._message(key, payload)
+        except wire.WireError as e:
+            log.warning("observer skipped a message: %s", e)
 
-    def _liveliness(self, alive: bool) -> None:
-        now_us = time.time_ns() // 1000
+    def on_alive(self, station: str, alive: bool, arrival_us: int) -> None:
+        if station == self.cfg.station:
+            self._liveliness(alive, arrival_us)
+
+    def _liveliness(self, alive: bool, now_us: int) -> None:
         if alive and self.t0_us is None:
             self.t0_us = now_us  # the first estimate of t = 0; gesture events refine it
         elif self.t0_us is not None:

@@ -20,18 +20,17 @@ import logging
 import shutil
 import time
 from collections.abc import Callable
-from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from edge import bus
 from edge.controller.config import GrammarConfig
 from edge.errors import GesturelinkError
 from edge.rig.demo.config import DemoConfig
 from edge.rig.demo.observer import Observer
 from edge.rig.demo.performance import Performance, write
-from edge.rig.processes import Child, Children, DemoError, free_port, start_router, wait_for_port, wait_ready
+from edge.rig.harness import ControllerSpec, DemoError, DisplaySpec, LocalCell, RuntimeSpec
+from edge.rig.processes import Child
 
 log = logging.getLogger(__name__)
 
@@ -67,10 +66,13 @@ def run(cfg: DemoConfig, echo: Callable[[str], None] = print) -> DemoResult:
     cfg.out.mkdir(parents=True, exist_ok=True)
     perf = write(cfg.script, cfg.out / "performance.jsonl")
     observer = Observer(cfg, perf, echo)
-    kids = Children(cfg.out / "logs", cfg.stop_timeout_s)
+    cap = cfg.max_wall_s + 2 * cfg.stop_timeout_s  # a process orphaned by a killed demo still ends
+    cell = LocalCell(cfg.out, cfg.cell, cap, cfg.startup_timeout_s, cfg.stop_timeout_s, echo=echo)
+    cell.started = started
+    observer.listen(cell.recorder)
     try:
-        with kids:
-            reason = _system(cfg, perf, observer, kids, echo, started)
+        with cell:
+            reason = _system(cfg, perf, observer, cell, echo, started)
     except DemoError as e:
         reason = str(e)
     except KeyboardInterrupt:
@@ -81,11 +83,11 @@ def run(cfg: DemoConfig, echo: Callable[[str], None] = print) -> DemoResult:
         back = observer.event("returned", ret)
         assert ret is not None and back is not None and observer.t0_us is not None  # what ok means
         reason = f"tool {ret.tool} is back in its slot, {(back.time_us - observer.t0_us) / 1e6:.1f} s into the replay"
-    result = DemoResult(ok, reason, 0.0, notes=[f"{c.name}: {c.stopped}" for c in kids.children
-                                                if c.stopped and "KILLED" in c.stopped])
+    result = DemoResult(ok, reason, 0.0, notes=[f"{name}: {how}" for name, how in cell.stopped().items()
+                                                if how and "KILLED" in how])
     _outputs(cfg, result)
     result.wall_s = time.monotonic() - started
-    _write_timeline(cfg, perf, observer, kids, result)
+    _write_timeline(cfg, perf, observer, cell, result)
     return result
 
 
@@ -96,79 +98,46 @@ def require_model(path: Path) -> None:
                                "another one: --model PATH)")
 
 
-def _system(cfg: DemoConfig, perf: Performance, observer: Observer, kids: Children,
+def _system(cfg: DemoConfig, perf: Performance, observer: Observer, cell: LocalCell,
             echo: Callable[[str], None], started: float) -> str | None:
-    """Start the four parts in order, each once the one before is up; follow the story; the reason it failed."""
-    cap = f"{cfg.max_wall_s + 2 * cfg.stop_timeout_s:g}"  # a process orphaned by a killed demo still ends
-    router, endpoint = start_router(kids, cfg.startup_timeout_s, cap)
-    echo(f"[{time.monotonic() - started:5.1f} s] router up on {endpoint} (pid {router.proc.pid})")
-    with ExitStack() as stack:
-        # multicast scouting stays off (ZenohConfig's default): every part names the router, nothing is discovered
-        session = stack.enter_context(bus.open_session(bus.ZenohConfig(mode="client", connect=[endpoint])))
-        observer.declare(session, stack)
-        display = _display(cfg, endpoint, kids)
-        controller = kids.start("controller", _controller_args(cfg, endpoint, cap))
-        _wait(lambda: observer.state is not None, controller, observer, kids, cfg.startup_timeout_s)
-        state = observer.state
-        assert state is not None
-        echo(f"[{time.monotonic() - started:5.1f} s] controller up: cobot {cfg.cobot} {state.mode}, tools at "
-             f"{state.tool_at} (pid {controller.proc.pid})")
-        if display is not None:
-            child, port = display
-            wait_for_port(port, child, kids, cfg.startup_timeout_s)
-            echo(f"[{time.monotonic() - started:5.1f} s] display up: http://{display_host(cfg)}:{port}/ "
-                 f"(pid {child.proc.pid})")
-        runtime = kids.start("runtime", _runtime_args(cfg, perf, endpoint), may_exit=True)
-        _wait(lambda: observer.t0_us is not None, runtime, observer, kids, cfg.startup_timeout_s)
-        echo(f"[{time.monotonic() - started:5.1f} s] edge runtime up: station {cfg.station} alive, replaying "
-             f"{perf.path} ({perf.duration_s:.1f} s) with {cfg.model.name} (pid {runtime.proc.pid})")
-        observer.begin(f"\n{'t (s)':>7}  {'what':<10}  detail (t = 0: the replay's first frame)")
-        _follow(cfg, perf, observer, kids, runtime, started)
-        echo("")
+    """Start the parts in order, each once the one before is up; follow the story; the reason it failed."""
+    display = (cell.start_display(DisplaySpec(cell=cfg.cell, station=cfg.station, bind=cfg.display,
+                                              model=cfg.model)) if cfg.display is not None else None)
+    controller = cell.start(ControllerSpec(cell=cfg.cell, cobot=cfg.cobot, action_log=cfg.out / "actions.jsonl",
+                                           record=cfg.out / "cell.gif", gif_every_n_steps=cfg.gif_every_n_steps))
+    cell.wait(lambda: observer.state is not None, controller)
+    state = observer.state
+    assert state is not None
+    echo(f"[{time.monotonic() - started:5.1f} s] controller up: cobot {cfg.cobot} {state.mode}, tools at "
+         f"{state.tool_at} (pid {controller.proc.pid})")
+    if display is not None:
+        child, port = display
+        cell.wait_for_port(port, child)
+        echo(f"[{time.monotonic() - started:5.1f} s] display up: http://{display_host(cfg)}:{port}/ "
+             f"(pid {child.proc.pid})")
+    runtime = cell.start(RuntimeSpec(cell=cfg.cell, station=cfg.station, input=perf.path, model=cfg.model,
+                                     wait_for_subscriber_s=10, hand_stream=bool(cfg.display),
+                                     scores=bool(cfg.display), may_exit=True))
+    cell.wait(lambda: observer.t0_us is not None, runtime)
+    echo(f"[{time.monotonic() - started:5.1f} s] edge runtime up: station {cfg.station} alive, replaying "
+         f"{perf.path} ({perf.duration_s:.1f} s) with {cfg.model.name} (pid {runtime.proc.pid})")
+    observer.begin(f"\n{'t (s)':>7}  {'what':<10}  detail (t = 0: the replay's first frame)")
+    _follow(cfg, perf, observer, cell, runtime, started)
+    echo("")
     return verdict(cfg, observer)
-
-
-def _controller_args(cfg: DemoConfig, endpoint: str, cap: str) -> list[str]:
-    toml = cfg.out / "controller.toml"
-    toml.write_text(f"# written by gesturelink demo\n[controller.robot.record]\n"
-                    f"every_n_steps = {cfg.gif_every_n_steps}\n")
-    return ["controller", "--cell", cfg.cell, "--cobot", cfg.cobot, "--mode", "client", "--connect", endpoint,
-            "--config", str(toml), "--action-log", str(cfg.out / "actions.jsonl"), "--record",
-            str(cfg.out / "cell.gif"), "--duration", cap]
-
-
-def _runtime_args(cfg: DemoConfig, perf: Performance, endpoint: str) -> list[str]:
-    return ["run", "--source", "replay", "--input", str(perf.path), "--speed", "1", "--cell", cfg.cell,
-            "--station", cfg.station, "--mode", "client", "--connect", endpoint, "--model", str(cfg.model),
-            "--wait-for-subscriber", "10"] + (["--hand-stream", "--scores"] if cfg.display else [])
 
 
 def display_host(cfg: DemoConfig) -> str:
     return (cfg.display or "").rpartition(":")[0].strip("[]")
 
 
-def _display(cfg: DemoConfig, endpoint: str, kids: Children) -> tuple[Child, int] | None:
-    """The operator display on its address (a free port for port 0), or None when the demo runs without one."""
-    if cfg.display is None:
-        return None
-    host, _, port_text = cfg.display.rpartition(":")
-    port = int(port_text) or free_port()
-    child = kids.start("display", ["display", "--cell", cfg.cell, "--bind", f"{host}:{port}", "--mode", "client",
-                                   "--connect", endpoint, "--model", str(cfg.model), "--station", cfg.station])
-    return child, port
-
-
-def _wait(ready: Callable[[], bool], child: Child, observer: Observer, kids: Children, timeout_s: float) -> None:
-    wait_ready(ready, child, kids, observer.pump, timeout_s)
-
-
-def _follow(cfg: DemoConfig, perf: Performance, observer: Observer, kids: Children, runtime: Child,
+def _follow(cfg: DemoConfig, perf: Performance, observer: Observer, cell: LocalCell, runtime: Child,
             started: float) -> None:
     """Until the tool is back and the arm home, the cobot fails, the replay is over, or time is up."""
     back_at = over_at = None
     while time.monotonic() - started < cfg.max_wall_s and observer.now_s() < perf.duration_s + cfg.grace_s:
-        observer.pump(0.05)
-        kids.check()
+        cell.pump(0.05)
+        cell.check()
         if any(e.event == "failed" for e in observer.events):
             return
         ret = observer.command("return")
@@ -228,7 +197,7 @@ def _outputs(cfg: DemoConfig, result: DemoResult) -> None:
     result.outputs["logs"] = str(cfg.out / "logs") + "/"
 
 
-def _write_timeline(cfg: DemoConfig, perf: Performance, observer: Observer, kids: Children,
+def _write_timeline(cfg: DemoConfig, perf: Performance, observer: Observer, cell: LocalCell,
                     result: DemoResult) -> None:
     doc: dict[str, Any] = {
         "ok": result.ok, "reason": result.reason, "wall_s": round(result.wall_s, 2), "model": str(cfg.model),
@@ -236,6 +205,6 @@ def _write_timeline(cfg: DemoConfig, perf: Performance, observer: Observer, kids
         "t0_unix_us": observer.t0_us,
         "performed": [{"label": g.label, "start_s": g.start_s, "end_s": g.end_s} for g in perf.gestures],
         "entries": observer.timeline(),
-        "processes": {c.name: c.stopped for c in kids.children}, "outputs": result.outputs, "notes": result.notes,
+        "processes": cell.stopped(), "outputs": result.outputs, "notes": result.notes,
     }
     (cfg.out / "timeline.json").write_text(json.dumps(doc, indent=1) + "\n")

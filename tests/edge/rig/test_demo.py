@@ -17,7 +17,7 @@ from edge.rig.demo.observer import Observer
 from edge.rig.demo.performance import write
 from edge.rig.demo.run import verdict
 
-REPO = Path(__file__).resolve().parents[2]
+REPO = Path(__file__).resolve().parents[3]
 MODEL = Path(os.environ.get("GESTURELINK_DEMO_MODEL", REPO / "models" / "gesture.int8.onnx"))
 
 
