@@ -74,3 +74,20 @@ def reproduce(data: Path, out: Path, runs: Path, epochs: int = 16) -> dict:
     robustness.measure(data, cv_runs, out / "gesture.stream.int8.onnx", runs / "robustness.json", out / "README.md",
                        label="the stream models")
     return summary
+
+
+if __name__ == "__main__":  # `gesturelink train` (edge.cli.train) starts it: its job as one JSON object
+    import json
+    import sys
+
+    from edge.cli import _setup_logging
+    from edge.errors import GesturelinkError
+
+    _setup_logging()
+    job = json.loads(sys.argv[1])
+    logging.getLogger().setLevel(job.get("log_level", logging.INFO))  # the command's --log-level, -q or -v
+    try:
+        reproduce(Path(job["data"]), Path(job["out"]), Path(job["runs"]), job["epochs"])
+    except GesturelinkError as e:  # one line, as the CLI says a user error
+        print(f"gesturelink: error: {e}", file=sys.stderr)
+        sys.exit(e.exit_code)

@@ -1,5 +1,6 @@
 """The benchmark's eager-PyTorch row: what a user who keeps the trained network in torch would run instead of the
-shipped ONNX file. Called by edge.rig.bench.variant in a process of its own, and only where torch imports.
+shipped ONNX file. Started by edge.rig.bench.variant.measure as a process of its own (`python -m export.torch_bench
+SPEC`, one JSON line of figures back), and only where torch imports: edge never imports export.
 
 The network is the file's architecture (the contract's training["architecture"], as the exporter writes it; else
 `ModelConfig` defaults at the file's window), for a stream file one StreamStep, for a window file a whole window,
@@ -9,6 +10,8 @@ torch state dict, and eager torch costs the same whatever the weights' values (n
 
 from __future__ import annotations
 
+import json
+import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -18,6 +21,7 @@ import torch
 
 from edge import features
 from edge.rig.bench.latency import unit
+from edge.rig.bench.variant import Variant, timed
 from edge.model import ModelContract, parse_contract
 from edge.skeleton import NUM_JOINTS
 from export.model import GestureNet, ModelConfig, Probabilities, StreamStep, count_macs
@@ -54,3 +58,14 @@ def eager_call(c: ModelContract, seed: int = 0) -> tuple[Callable[[], Any], dict
     macs = count_macs(cfg, stream_frames=c.stride if c.kind == "stream" else None)
     return call, {"kind": c.kind, "stride": c.stride, "window": c.window, "quantization": "fp32",
                   "unit": unit(c.kind, c.stride), "macs_count": macs, "torch": torch.__version__}
+
+
+def main(spec: str) -> dict[str, Any]:
+    """One torch variant's figures (edge.rig.bench.variant.Variant, engine torch), in this process of its own."""
+    v = Variant.model_validate_json(spec)
+    contract = prepare(v.model, v.threads)
+    return timed(v, lambda: (None, *eager_call(contract, v.seed)))
+
+
+if __name__ == "__main__":  # edge.rig.bench.variant.measure starts it: one JSON line of figures
+    print(json.dumps(main(sys.argv[1])))

@@ -1,5 +1,6 @@
 """The `gesturelink` command line: a thin typer layer over pure functions, one module per command group
-(recognize, runtime, robot, display, demo, deploy; what they share in common). User errors are one line, exit 2.
+(recognize, train, bench, synth, runtime, robot, display, demo, deploy; what they share in common). User errors
+are one line, exit 2.
 
     gesturelink score runs/val.txt data/training_set/annotations_revised_training.txt --json runs/score.json
 """
@@ -16,7 +17,8 @@ import typer
 from edge.errors import GesturelinkError
 from edge.cli.common import app
 # each group module registers its commands on `app` when imported
-from edge.cli import demo, deploy, display, model, recognize, robot, runtime  # noqa: E402,F401
+# in this order: the order `gesturelink --help` lists them
+from edge.cli import demo, deploy, display, model, recognize, train, bench, synth, robot, runtime  # noqa: E402,F401,I001
 
 
 EXTRAS = {"pybullet": "cell", "pybullet_data": "cell", "PIL": "plots", "starlette": "display", "uvicorn": "display",

@@ -20,6 +20,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from collections.abc import Callable
 from typing import Any, Literal
 
 from pydantic import Field
@@ -29,7 +30,8 @@ from edge.config import Config
 
 class Variant(Config):
     engine: Literal["ort", "torch"] = Field(description="ort: the shipped file on ONNX Runtime; torch: the same "
-                                            "architecture in eager PyTorch (export.torch_bench, the train extra)")
+                                            "architecture in eager PyTorch (measured by export.torch_bench, the train "
+                                            "extra)")
     model: Path = Field(description="the ONNX file (torch: its contract says the shapes)")
     threads: int = Field(1, ge=1, le=16, description="intra-op threads")
     spinning: bool = Field(False, description="ORT's busy-wait between ops (off: the runtime's setting)")
@@ -69,9 +71,13 @@ def peak_rss_mb() -> float:
 PASSIVE_OPENMP = {"OMP_WAIT_POLICY": "PASSIVE"}
 
 
+# the process each engine is measured in: torch's rows belong to export (the train extra), which edge never imports
+WORKERS = {"ort": "edge.rig.bench.variant", "torch": "export.torch_bench"}
+
+
 def measure(v: Variant) -> dict[str, Any]:
     """The variant's figures from its own process, or {"error": one line} when it failed."""
-    args = [sys.executable, "-m", "edge.rig.bench.variant", v.model_dump_json()]
+    args = [sys.executable, "-m", WORKERS[v.engine], v.model_dump_json()]
     env = {**os.environ, **(PASSIVE_OPENMP if v.engine == "torch" and not v.spinning else {})}
     timeout_s = 3 * v.max_s + 120  # the warm-up, the recognizer and the imports besides the timed calls
     try:
@@ -96,22 +102,14 @@ def _ort(v: Variant) -> tuple[Any, Any, dict[str, Any]]:
     return model, model_call(model, v.seed), info
 
 
-def main(spec: str) -> dict[str, Any]:
+def timed(v: Variant, load: Callable[[], tuple[Any, Callable[[], Any], dict[str, Any]]]) -> dict[str, Any]:
+    """The figures of one variant in this process: `load()` (timed: the model, or None, its call and what it is),
+    the timed calls, the recognizer's and the after-idle figures where there is a model, the peak memory."""
     from edge.rig.bench import latency
 
-    v = Variant.model_validate_json(spec)
-    if v.engine == "torch":
-        from export import torch_bench  # torch: imported here only, in a process of its own
-
-        contract = torch_bench.prepare(v.model, v.threads)
-    else:
-        import onnxruntime  # noqa: F401 - imported before the baseline, so the baseline is the bare runtime
     before_mb = reset_peak()
     t0 = time.perf_counter()
-    if v.engine == "torch":
-        model, (call, info) = None, torch_bench.eager_call(contract, v.seed)
-    else:
-        model, call, info = _ort(v)
+    model, call, info = load()
     load_ms = (time.perf_counter() - t0) * 1e3
     ms = latency.timed(call, v.calls, max_s=v.max_s)
     out = latency.percentiles(ms) | info | {"histogram": latency.histogram(ms), "load_ms": load_ms}
@@ -123,6 +121,15 @@ def main(spec: str) -> dict[str, Any]:
             "idle_ms": idle_s * 1e3}
     peak = peak_rss_mb()
     return out | {"peak_rss_mb": round(peak, 1), "rss_delta_mb": round(peak - before_mb, 1)}
+
+
+def main(spec: str) -> dict[str, Any]:
+    v = Variant.model_validate_json(spec)
+    if v.engine != "ort":
+        raise SystemExit(f"{v.engine}: measured by {WORKERS[v.engine]}, not here")
+    import onnxruntime  # noqa: F401 - imported before the baseline, so the baseline is the bare runtime
+
+    return timed(v, lambda: _ort(v))
 
 
 if __name__ == "__main__":

@@ -21,13 +21,12 @@ class ScriptConfig(Config):
         default_factory=lambda: ["TWO", "GRAB", "EXPAND"],
         description="select a tool, fetch it to the station, give it back (the controller's default grammar)")
     gaps_s: list[float] = Field(
-        default_factory=lambda: [2.0, 1.5, 13.0, 60.0],
+        default_factory=lambda: [2.0, 1.5, 13.0, 24.0],
         description="s of non-gesture motion before each gesture and after the last. 1.5 s keeps GRAB well inside "
                     "the 6 s selection timeout; 13 s before EXPAND: the fetch is issued ~0.5 s after GRAB ends and "
-                    "delivers ~10.6 s of sim time later, so the tool is at the station when EXPAND comes; the 60 s "
-                    "tail keeps the station alive (a lost station holds the cobot) until the return is done: ~14 s "
-                    "of sim time after it starts, and on a busy box the cell runs slower than the clock (24 s was "
-                    "too short at load 8-10). The demo stops every process once the tool is back, not at the tail")
+                    "delivers ~10.6 s of sim time later, so the tool is at the station when EXPAND comes; the 24 s "
+                    "tail keeps the station alive (a lost station holds the cobot) until the return is done, ~14 s "
+                    "of sim time after it starts")
     seed: int = Field(5, ge=0, description="fixes the operator, their motion and the sensor noise; with seed 5 the "
                       "models trained so far recognise TWO, GRAB and EXPAND (`gesturelink demo --rehearse` checks "
                       "a model in a second)")
