@@ -27,6 +27,13 @@ class ScriptConfig(Config):
                     "delivers ~10.6 s of sim time later, so the tool is at the station when EXPAND comes; the 24 s "
                     "tail keeps the station alive (a lost station holds the cobot) until the return is done, ~14 s "
                     "of sim time after it starts")
+    linger_s: float = Field(
+        40.0, ge=0, le=300,
+        description="s the operator's hand then rests over the sensor: the last gap's motion played backwards and "
+                    "forwards, so every frame the script made (and so what a model recognises in it) is unchanged. "
+                    "It keeps the station alive (a lost station holds the cobot) while the cell finishes the "
+                    "return, which on a busy box runs slower than the clock; the demo stops every process once the "
+                    "tool is back, so this costs a passing run nothing")
     seed: int = Field(5, ge=0, description="fixes the operator, their motion and the sensor noise; with seed 5 the "
                       "models trained so far recognise TWO, GRAB and EXPAND (`gesturelink demo --rehearse` checks "
                       "a model in a second)")

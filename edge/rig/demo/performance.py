@@ -51,27 +51,47 @@ def performed(intervals: tuple[Interval, ...]) -> tuple[Performed, ...]:
 
 def write(script: ScriptConfig, path: Path) -> Performance:
     """Synthesize the script and write it as a recording (every frame present, stamped from 0 us)."""
-    return write_labels(script.labels, script.gaps_s, script.seed, path)
+    return write_labels(script.labels, script.gaps_s, script.seed, path, script.linger_s)
 
 
-def write_labels(labels: list[str], gaps_s: float | list[float], seed: int, path: Path) -> Performance:
-    """Any gestures in this order (edge.synth.scripted: `gaps_s` before each and after the last), as a recording."""
-    s = scripted(labels, gaps_s=gaps_s, seed=seed)
-    source = {"type": "synthetic", "scripted": labels, "gaps_s": gaps_s, "seed": seed}
+def write_labels(labels: list[str], gaps_s: float | list[float], seed: int, path: Path,
+                 linger_s: float = 0.0) -> Performance:
+    """Any gestures in this order (edge.synth.scripted: `gaps_s` before each and after the last), then `linger_s`
+    of rest (see `performed_frames`), as a recording."""
+    frames, intervals = performed_frames(labels, gaps_s, seed, linger_s)
+    source = {"type": "synthetic", "scripted": labels, "gaps_s": gaps_s, "seed": seed, "linger_s": linger_s}
     with recording.RecordingWriter(path, recording.make_header(source, FRAME_RATE_HZ)) as writer:
-        for i, frame in enumerate(s.frames):
+        for i, frame in enumerate(frames):
             writer.write(Sample(i * FRAME_US, frame, 0.0))
-    perf = Performance(path, performed(s.intervals), _at_s(len(s.frames)))
+    perf = Performance(path, performed(intervals), _at_s(len(frames)))
     log.info("Wrote the performance to %s: %s over %.1f s (seed %d)", path,
              ", ".join(f"{g.label} {g.start_s:.2f}-{g.end_s:.2f} s" for g in perf.gestures), perf.duration_s, seed)
     return perf
 
 
+def performed_frames(labels: list[str], gaps_s: float | list[float], seed: int, linger_s: float = 0.0
+                     ) -> tuple[list, tuple[Interval, ...]]:  # fmt: skip
+    """The script's frames, then `linger_s` more of the last gap's motion played backwards and forwards in turn.
+    Not a longer last gap: the synthetic hand draws its noise over the whole sequence, so any change of length
+    changes every frame, and with it what the model recognises."""
+    s = scripted(labels, gaps_s=gaps_s, seed=seed)
+    frames = list(s.frames)
+    last_gap = gaps_s if isinstance(gaps_s, (int, float)) else gaps_s[-1]
+    rest = frames[len(frames) - max(2, round(last_gap * FRAME_RATE_HZ)):]
+    extra, forward = round(linger_s * FRAME_RATE_HZ), False
+    while extra > 0:  # each pass starts where the last ended: the hand never jumps
+        run = (rest if forward else rest[::-1])[1:]
+        frames += run[:extra]
+        extra -= len(run[:extra])
+        forward = not forward
+    return frames, s.intervals
+
+
 def rehearse(model: Path | OnnxModel, script: ScriptConfig) -> tuple[tuple[Performed, ...], list[DecodedGesture]]:
-    """The script's gestures and what the runtime's recognizer finds in the same frames, offline."""
-    s = scripted(script.labels, gaps_s=script.gaps_s, seed=script.seed)
-    return performed(s.intervals), detect_sequence(model if isinstance(model, OnnxModel) else OnnxModel(model),
-                                                   s.frames)
+    """The script's gestures and what the runtime's recognizer finds in the same frames as the replay, offline."""
+    frames, intervals = performed_frames(script.labels, script.gaps_s, script.seed, script.linger_s)
+    return performed(intervals), detect_sequence(model if isinstance(model, OnnxModel) else OnnxModel(model),
+                                                 frames)
 
 
 def exactly(labels: list[str], found: list[DecodedGesture]) -> bool:
