@@ -1,7 +1,7 @@
 """The one transform from a Leap sensor's frame into the frame the model was trained in (SHREC'21's), for each
 tracking mode, an optional extra rotation of the rig, and either hand. Positions and rotations go through it here
-and nowhere else (edge.skeleton.leap_hand_to_joints applies it; the test double and `gesturelink sensor check`
-use its inverse and its facts).
+and nowhere else (leap_hand_to_joints applies it; the test double and `gesturelink sensor check` use its inverse
+and its facts).
 
 LeapC's frame (right-handed, millimetres, origin on the device): desktop mode, x along the device's long edge to
 the operator's right, y up away from the sensor, z toward the operator. We call that the *operator frame*; the other
@@ -12,7 +12,8 @@ modes are the device turned into other mountings and are rotated into it first (
     screentop     hanging from the top of a screen, looking down at the hands, LED toward the operator:
                   device x = operator left, y = down, z = toward the operator (a 180-degree roll of desktop)
 
-The training frame, measured on the 108 SHREC'21 training sequences (`python -m edge.frames --data ...` prints it):
+The training frame, measured on the 108 SHREC'21 training sequences (`python -m edge.rig.synth.training_frame
+--data ...` prints it):
 - y is up: palm height about 2.4 m, the thumb points up (+y) during ONE;
 - it is a mirror image of LeapC's: in every ONE frame (indexA - palm) x (pinkyA - palm) points away from the curled
   fingertips, the opposite of a physical right hand in LeapC's right-handed frame (it was recorded in Unity's
@@ -41,9 +42,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
+
+from edge.skeleton import FINGERS, LEAP_MAPPING, NUM_JOINTS, ROOT, VALUES_PER_JOINT
+from edge.synth import rotations
+from edge.synth import stats as training_stats
 
 TrackingMode = Literal["desktop", "head_mounted", "screentop"]
 Hand = Literal["right", "left"]
@@ -57,9 +62,10 @@ MOUNTINGS: dict[str, np.ndarray] = {
 }
 
 TRAINING_RIGHT_HEADING_DEG = 16.5  # heading of the operator's right in the training x-z plane (from +x toward +z)
-TRAINING_REST_M = (0.2712, 2.4157, 0.3748)  # mean palm position between gestures (edge/synth/stats.json rest.home)
-SENSOR_BELOW_HAND_M = 0.20  # where the sensor's origin is put: this far below the resting hand
 MM_TO_M = 1e-3
+# The mean palm position between gestures, as stats.json measured it (rest.home_mm, written to 0.1 mm).
+TRAINING_REST_M = tuple(round(mm * MM_TO_M, 4) for mm in training_stats.load().rest.home_mm)
+SENSOR_BELOW_HAND_M = 0.20  # where the sensor's origin is put: this far below the resting hand
 
 # Labels whose meaning a left-to-right mirror swaps; every other class is its own mirror image.
 MIRRORED_LABELS = {"LEFT": "RIGHT", "RIGHT": "LEFT"}
@@ -119,8 +125,6 @@ class SensorFrame:
 
     def quaternions(self, leap_xyzw: np.ndarray) -> np.ndarray:
         """(..., 4) SHREC'21 quaternions (x, y, z, w; w >= 0) from LeapC ones."""
-        from edge.synth import rotations  # here, not at the top: edge.synth imports the skeleton, which imports us
-
         return rotations.matrix_to_quat(self.rotations(rotations.quat_to_matrix(leap_xyzw)))
 
 
@@ -144,6 +148,41 @@ def unmirror_label(label: str, mirrored: bool) -> str:
     return MIRRORED_LABELS.get(label, label) if mirrored else label
 
 
+# ---- Leap SDK hand -> the 20 joints in the training frame (edge.skeleton.LEAP_MAPPING) -------------------------
+
+
+def _xyz(v: Any) -> tuple[float, float, float]:
+    return (v.x, v.y, v.z)
+
+
+def _xyzw(q: Any) -> tuple[float, float, float, float]:
+    return (q.x, q.y, q.z, q.w)
+
+
+def leap_hand_to_joints(hand: Any, frame: SensorFrame | None = None) -> np.ndarray:
+    """(20, 7) float32 frame in the training frame from a Leap SDK hand: positions in metres (Leap gives mm),
+    quaternions x, y, z, w in SHREC'21's bone convention, both through `frame` (the tracking mode, the rig's
+    rotation and the hand; default a right hand over a desktop sensor).
+
+    `hand` is duck-typed on the LeapC bindings: `hand.arm.next_joint`, `hand.palm.orientation`,
+    `hand.digits[d].bones[b].prev_joint / next_joint / rotation`, each vector with .x .y .z (and .w).
+    """
+    frame = frame or sensor_frame()
+    pos = np.empty((NUM_JOINTS, 3))
+    quats = np.empty((NUM_JOINTS, 4))
+    for i, m in enumerate(LEAP_MAPPING):
+        if m.digit is None:
+            p, rot = hand.arm.next_joint, hand.palm.orientation
+        else:
+            bone = hand.digits[m.digit].bones[m.bone]
+            p, rot = (bone.prev_joint if m.end == "prev" else bone.next_joint), bone.rotation
+        pos[i], quats[i] = _xyz(p), _xyzw(rot)
+    out = np.empty((NUM_JOINTS, VALUES_PER_JOINT), dtype=np.float32)
+    out[:, :3] = frame.positions(pos)
+    out[:, 3:] = frame.quaternions(quats)
+    return out
+
+
 # ---- facts of the training frame, measured from the positions alone (the inverse checks use them) ---------------
 
 def chirality(positions: np.ndarray, min_mm: float = 5.0) -> np.ndarray:
@@ -154,45 +193,9 @@ def chirality(positions: np.ndarray, min_mm: float = 5.0) -> np.ndarray:
     physical right hand in LeapC's right-handed frame gives +1.
     """
     p = np.asarray(positions, dtype=np.float64)[..., :3]
-    normal = np.cross(p[:, 4] - p[:, 0], p[:, 16] - p[:, 0])
+    index_a, pinky_a = FINGERS["index"][0], FINGERS["pinky"][0]
+    normal = np.cross(p[:, index_a] - p[:, ROOT], p[:, pinky_a] - p[:, ROOT])
     normal /= np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), 1e-12)
-    curl = sum(p[:, tip] - p[:, root] for root, tip in ((4, 7), (8, 11), (12, 15), (16, 19)))
+    curl = sum(p[:, chain[-1]] - p[:, chain[0]] for name, chain in FINGERS.items() if name != "thumb")
     v = np.einsum("ij,ij->i", normal, curl)
     return np.where(np.abs(v) * 1e3 > min_mm, np.sign(v), 0.0)
-
-
-def _swipe_heading_deg(folder) -> tuple[float, float, int]:
-    """Heading (deg) of the operator's right in the training x-z plane from the LEFT and RIGHT swipes, its spread,
-    and how many swipes it comes from."""
-    from edge import shrec
-
-    truth = shrec.read_annotations(shrec.find_annotations(folder))
-    dirs = []
-    for sid, path in shrec.sequence_files(folder).items():
-        palm = shrec.read_sequence(path)[:, 0, :3].astype(np.float64)
-        for iv in truth.sequences.get(sid, ()):
-            if iv.label in ("LEFT", "RIGHT"):
-                d = (palm[iv.end - 1] - palm[iv.start - 1])[[0, 2]]
-                dirs.append((d if iv.label == "RIGHT" else -d) / np.linalg.norm(d))
-    headings = np.degrees([math.atan2(d[1], d[0]) for d in dirs])
-    mean = np.mean(dirs, axis=0)
-    return math.degrees(math.atan2(mean[1], mean[0])), float(np.std(headings)), len(dirs)
-
-
-def main() -> None:
-    import argparse
-
-    from edge import shrec
-
-    ap = argparse.ArgumentParser(description="Measure the training frame's facts on the SHREC'21 training set.")
-    ap.add_argument("--data", default=None, help="the training folder (default: data/training_set)")
-    folder = shrec.training_set(ap.parse_args().data)
-    heading, sd, n = _swipe_heading_deg(folder)
-    signs = np.concatenate([chirality(shrec.read_sequence(p)) for p in shrec.sequence_files(folder).values()])
-    print(f"operator right: heading {heading:.1f} deg from +x toward +z (sd {sd:.1f}, {n} swipes); "
-          f"using {TRAINING_RIGHT_HEADING_DEG}")
-    print(f"chirality: -1 in {np.mean(signs < 0):.1%} of {len(signs)} frames, +1 in {np.mean(signs > 0):.1%}")
-
-
-if __name__ == "__main__":
-    main()

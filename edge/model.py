@@ -11,7 +11,7 @@ import json
 import logging
 import zlib
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Literal
 
 import numpy as np
 import onnxruntime as ort
@@ -21,6 +21,7 @@ from edge import cpu, features, skeleton, vocabulary
 from edge.config import Config
 from edge.decoder import DecoderConfig
 from edge.errors import InputError
+from edge.wire import Probability
 
 log = logging.getLogger(__name__)
 
@@ -33,7 +34,6 @@ OUTPUT_NAME = "probabilities"
 STREAM_INPUTS = ("frames", "cache", "palm")
 STREAM_OUTPUTS = ("probabilities", "tokens")
 MAX_WINDOW = 1000  # frames: 20 s at 50 Hz, ten times the longest SHREC'21 gesture
-Probability = Annotated[float, Field(ge=0.0, le=1.0)]
 # The shipped models are package data: edge/models is the checkout's models/ (a link), and in a wheel the files
 # themselves, so a source checkout, an editable install and `pip install gesturelink` all find them here.
 SHIPPED_MODELS = Path(__file__).resolve().parent / "models"
@@ -198,6 +198,45 @@ class OnnxModel:
         return probs, tokens
 
 
+class StreamState:
+    """A stream model's state over one stream: the tokens and palm positions of the last W frames (each written
+    twice, W apart, so the last W are one contiguous slice) and the frames of the stride in progress."""
+
+    def __init__(self, model: OnnxModel):
+        c = model.contract
+        if c.kind != "stream":
+            raise ValueError(f"{model.path}: a {c.kind} model, not a stream model")
+        self.model, self.window, self.stride = model, c.window, c.stride
+        self._tokens = np.zeros((2 * c.window, c.token_dim), dtype=np.float32)
+        self._palm = np.zeros((2 * c.window, 3), dtype=np.float32)
+        self._pending = np.zeros((1, c.stride, skeleton.NUM_JOINTS, features.CHANNELS), dtype=np.float32)
+        self.reset()
+
+    def reset(self) -> None:
+        self._count = 0  # frames pushed since the start (or the last reset)
+
+    def push(self, feats: np.ndarray) -> np.ndarray | None:
+        """One frame's (20, 9) features; the probabilities of the window ending at it when one is due, else None.
+        A step runs every `stride` frames from the first; its probabilities count once W frames are in (before
+        that, the tokens it returns are all it is for)."""
+        W, S = self.window, self.stride
+        k = self._count % S
+        self._pending[0, k] = feats
+        slot = self._count % W
+        self._palm[slot] = self._palm[slot + W] = feats[0, 6:9]
+        self._count += 1
+        if k != S - 1:
+            return None
+        start = self._count % W  # the window's first frame in the ring: frames count-W+1 .. count
+        cache_start = (self._count - S) % W  # the cache: the W frames before the S new ones
+        probs, tokens = self.model.step(self._pending, self._tokens[None, cache_start : cache_start + W],
+                                        self._palm[None, start : start + W])
+        for j in range(S):
+            slot = (self._count - S + j) % W
+            self._tokens[slot] = self._tokens[slot + W] = tokens[0, j]
+        return probs[0] if self._count >= W else None
+
+
 class ModelCheckError(InputError):
     """The model's probe disagrees with its fp32 reference on this CPU: the model is refused."""
 
@@ -246,8 +285,6 @@ def probe_probabilities(model: OnnxModel, probe: Probe) -> np.ndarray:
     if c.kind == "window":  # one window per call, as the recognizer calls it (int8: one activation scale a call)
         x = features.windows_at(ff, probe.ends, c.window)
         return np.concatenate([model.infer(x[i : i + 1]) for i in range(len(x))])
-    from edge.recognizer import StreamState  # here, not at the top: the recognizer imports this module
-
     state, got = StreamState(model), {}
     for t in range(len(ff)):
         if (p := state.push(ff[t])) is not None:

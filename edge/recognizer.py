@@ -3,9 +3,9 @@ this, frame by frame, whichever of the two kinds of model the contract names:
 
 - a window model: a ring buffer of per-frame features yields a whole window every `stride` frames, and ONNX Runtime
   scores it;
-- a stream model (`StreamState`): every `stride` frames, the new frames go in with the cached tokens of the frames
-  before them; the graph encodes only the new frames and runs the temporal encoder over the window, so a frame's
-  graph convolution is computed once however many windows it belongs to.
+- a stream model (edge.model.StreamState): every `stride` frames, the new frames go in with the cached tokens of
+  the frames before them; the graph encodes only the new frames and runs the temporal encoder over the window, so a
+  frame's graph convolution is computed once however many windows it belongs to.
 
 Either way the shared decoder turns the window probabilities into events.
 """
@@ -18,48 +18,9 @@ import numpy as np
 
 from edge import features
 from edge.decoder import Decision, Decoder, DecoderConfig, DecoderEvent
-from edge.model import OnnxModel
+from edge.model import OnnxModel, StreamState
 from edge.skeleton import NUM_JOINTS
 from edge.timing import StageTimer
-
-
-class StreamState:
-    """A stream model's state over one stream: the tokens and palm positions of the last W frames (each written
-    twice, W apart, so the last W are one contiguous slice) and the frames of the stride in progress."""
-
-    def __init__(self, model: OnnxModel):
-        c = model.contract
-        if c.kind != "stream":
-            raise ValueError(f"{model.path}: a {c.kind} model, not a stream model")
-        self.model, self.window, self.stride = model, c.window, c.stride
-        self._tokens = np.zeros((2 * c.window, c.token_dim), dtype=np.float32)
-        self._palm = np.zeros((2 * c.window, 3), dtype=np.float32)
-        self._pending = np.zeros((1, c.stride, NUM_JOINTS, features.CHANNELS), dtype=np.float32)
-        self.reset()
-
-    def reset(self) -> None:
-        self._count = 0  # frames pushed since the start (or the last reset)
-
-    def push(self, feats: np.ndarray) -> np.ndarray | None:
-        """One frame's (20, 9) features; the probabilities of the window ending at it when one is due, else None.
-        A step runs every `stride` frames from the first; its probabilities count once W frames are in (before
-        that, the tokens it returns are all it is for)."""
-        W, S = self.window, self.stride
-        k = self._count % S
-        self._pending[0, k] = feats
-        slot = self._count % W
-        self._palm[slot] = self._palm[slot + W] = feats[0, 6:9]
-        self._count += 1
-        if k != S - 1:
-            return None
-        start = self._count % W  # the window's first frame in the ring: frames count-W+1 .. count
-        cache_start = (self._count - S) % W  # the cache: the W frames before the S new ones
-        probs, tokens = self.model.step(self._pending, self._tokens[None, cache_start : cache_start + W],
-                                        self._palm[None, start : start + W])
-        for j in range(S):
-            slot = (self._count - S + j) % W
-            self._tokens[slot] = self._tokens[slot + W] = tokens[0, j]
-        return probs[0] if self._count >= W else None
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,6 @@
 """The hand skeleton: the 20 SHREC'21 joints, their order, parents and edges, the graph adjacencies derived from
-them, and the mapping from the Leap SDK's hand onto them (through edge.frames' transform into the training frame).
-The one place the layout lives.
+them, and where each joint is read from the Leap SDK's hand (edge.frames.leap_hand_to_joints reads it and applies
+the transform into the training frame). The one place the layout lives; it imports nothing of the project.
 
 Measured on the SHREC'21 training data (sequence 1): the palm joint is 7-9 cm from the finger roots, so it sits at the
 wrist end of the metacarpals (Leap's wrist, `arm.next_joint`), not at Leap's palm centre. Phalanx lengths (index:
@@ -11,11 +11,8 @@ joints are its MCP, IP and tip.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
-
-from edge import frames
 
 JOINTS: tuple[str, ...] = (
     "palm",
@@ -147,34 +144,3 @@ LEAP_MAPPING: tuple[LeapJoint, ...] = (
     )
 )
 assert tuple(j.joint for j in LEAP_MAPPING) == JOINTS
-
-def _xyz(v: Any) -> tuple[float, float, float]:
-    return (v.x, v.y, v.z)
-
-
-def _xyzw(q: Any) -> tuple[float, float, float, float]:
-    return (q.x, q.y, q.z, q.w)
-
-
-def leap_hand_to_joints(hand: Any, frame: "frames.SensorFrame | None" = None) -> np.ndarray:
-    """(20, 7) float32 frame in the training frame from a Leap SDK hand: positions in metres (Leap gives mm),
-    quaternions x, y, z, w in SHREC'21's bone convention, both through `frame` (edge.frames: the tracking mode,
-    the rig's rotation and the hand; default a right hand over a desktop sensor).
-
-    `hand` is duck-typed on the LeapC bindings: `hand.arm.next_joint`, `hand.palm.orientation`,
-    `hand.digits[d].bones[b].prev_joint / next_joint / rotation`, each vector with .x .y .z (and .w).
-    """
-    frame = frame or frames.sensor_frame()
-    pos = np.empty((NUM_JOINTS, 3))
-    quats = np.empty((NUM_JOINTS, 4))
-    for i, m in enumerate(LEAP_MAPPING):
-        if m.digit is None:
-            p, rot = hand.arm.next_joint, hand.palm.orientation
-        else:
-            bone = hand.digits[m.digit].bones[m.bone]
-            p, rot = (bone.prev_joint if m.end == "prev" else bone.next_joint), bone.rotation
-        pos[i], quats[i] = _xyz(p), _xyzw(rot)
-    out = np.empty((NUM_JOINTS, VALUES_PER_JOINT), dtype=np.float32)
-    out[:, :3] = frame.positions(pos)
-    out[:, 3:] = frame.quaternions(quats)
-    return out

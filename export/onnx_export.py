@@ -19,7 +19,7 @@ import torch
 
 from edge import features, skeleton, vocabulary
 from edge.model import (INPUT_NAME, METADATA_KEY, OUTPUT_NAME, STREAM_INPUTS, STREAM_OUTPUTS, ModelContract,
-                        OnnxModel, OrtConfig, contract_json)
+                        OnnxModel, OrtConfig, StreamState, contract_json)
 from export.model import GestureNet, Probabilities, StreamStep, count_macs
 from export.strip import strip_nodes
 
@@ -192,8 +192,6 @@ def stream_probs(model: OnnxModel, frame_feats: np.ndarray) -> tuple[np.ndarray,
     """A stream model run over one stream's (T, 20, 9) per-frame features as the live recognizer runs it (one
     step per stride, the token cache carried along): the probabilities of the windows it completes and their
     1-based end frames, the same schedule as features.window_ends."""
-    from edge.recognizer import StreamState
-
     state = StreamState(model)
     probs, ends = [], []
     for t in range(len(frame_feats)):

@@ -1,12 +1,10 @@
 """From trained runs to shipped models: validation probabilities and thresholds per stride, decoder settings by
-cross-validation, the shipped pipeline over validation splits (export.ship exports, quantizes and checks parity).
-
-    python -m export.pipeline --data data/training_set --cv runs/fold0 runs/fold1 --final runs/all --out models
+cross-validation, the shipped pipeline over validation splits (export.ship exports, quantizes and checks parity,
+and is the command that runs all of it).
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import logging
 from pathlib import Path
@@ -59,13 +57,13 @@ TUNING_OPERATORS = range(200, 220)
 
 def operator_set(net: GestureNet, alpha, stride: int, seeds=TUNING_OPERATORS) -> tuple[dict, dict, object]:
     """(probabilities, truth, thresholds) of synthetic operators doing the demo's task, for evaluate.tune."""
-    from edge import synth
+    from edge.synth.sequence import scripted
     from edge.rig.demo.config import ScriptConfig
 
     script = ScriptConfig()
     probs, truth = {}, {}
     for seed in seeds:
-        s = synth.scripted(script.labels, gaps_s=script.gaps_s, seed=seed)
+        s = scripted(script.labels, gaps_s=script.gaps_s, seed=seed)
         probs[seed], truth[seed] = window_probs(net, s.frames, stride), s.intervals
     return probs, truth, alpha
 
@@ -109,20 +107,3 @@ def event_agreement(a: dict, b: dict) -> float:
     eb = {(sid, g.label, g.start, g.end) for sid, gs in b.items() for g in gs}
     return len(ea & eb) / max(len(ea | eb), 1)
 
-
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--data", default="data/training_set")
-    ap.add_argument("--cv", nargs="+", type=Path, required=True, help="cross-validation run folders")
-    ap.add_argument("--final", type=Path, help="the run trained on every sequence (default: ship the first CV run)")
-    ap.add_argument("--out", type=Path, default=Path("models"))
-    ap.add_argument("--report", type=Path, default=Path("runs/pipeline.json"))
-    args = ap.parse_args()
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s", datefmt="%H:%M:%S")
-    from export.ship import ship
-
-    ship(args.data, args.cv, args.final, args.out, args.report)
-
-
-if __name__ == "__main__":
-    main()

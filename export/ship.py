@@ -13,11 +13,12 @@ Recognizer, frame by frame) running a fold's model, exported and quantized as sh
 split; the rows go into the card and into the shipped files' metadata (`training.validation`), where
 `gesturelink benchmark` reads them.
 
-    python -m export.pipeline --data data/training_set --cv runs/fold0 runs/fold1 --final runs/all --out models
+    python -m export.ship --data data/training_set --cv runs/fold0 runs/fold1 --final runs/all --out models
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import logging
 import shutil
@@ -187,3 +188,19 @@ def _cached_cv(path: Path, runs: list[Path], folds: list[dict], window: int, str
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps({"stamp": stamp, "cv": cv}, default=str))
     return cv
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data", default="data/training_set")
+    ap.add_argument("--cv", nargs="+", type=Path, required=True, help="cross-validation run folders")
+    ap.add_argument("--final", type=Path, help="the run trained on every sequence (default: ship the first CV run)")
+    ap.add_argument("--out", type=Path, default=Path("models"))
+    ap.add_argument("--report", type=Path, default=Path("runs/pipeline.json"))
+    args = ap.parse_args()
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s", datefmt="%H:%M:%S")
+    ship(args.data, args.cv, args.final, args.out, args.report)
+
+
+if __name__ == "__main__":
+    main()

@@ -26,7 +26,7 @@ from edge import detect, scoring, shrec
 from edge.config import Config, load
 from edge.errors import GesturelinkError, InputError
 from edge.model import OnnxModel
-from edge.synth import write_dataset
+from edge.synth.dataset import write_dataset
 from export.train import TrainConfig, train
 
 log = logging.getLogger("export.synthetic_check")

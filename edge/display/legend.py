@@ -10,7 +10,8 @@ from typing import Any
 
 import numpy as np
 
-from edge import synth, vocabulary
+from edge import vocabulary
+from edge.synth.sequence import scripted
 from edge.controller.config import GrammarConfig
 from edge.skeleton import FINGERS, ROOT
 
@@ -33,7 +34,7 @@ def legend(g: GrammarConfig) -> list[dict[str, Any]]:
     out = []
     for i, (label, does) in enumerate(meanings(g)):
         info = vocabulary.gesture(label)
-        s = synth.scripted([label], gaps_s=0.3, seed=SEED + i, durations_s=[info.median_frames / 50])
+        s = scripted([label], gaps_s=0.3, seed=SEED + i, durations_s=[info.median_frames / 50])
         iv = s.intervals[0]
         frames = np.asarray(s.frames[iv.start - 1 : iv.end], dtype=np.float64)[:, :, :3] * 1e3  # (T, 20, 3) mm
         poses = frames[np.linspace(0, len(frames) - 1, POSES).round().astype(int)]

@@ -30,7 +30,6 @@ from edge import frames
 from edge.config import Config
 from edge.errors import GesturelinkError
 from edge.runtime.base import Sample
-from edge.skeleton import leap_hand_to_joints
 
 log = logging.getLogger(__name__)
 
@@ -207,7 +206,7 @@ class LeapSource:
         if hand is None:
             return Sample(t, None, arrival_s)
         side = hand_side(hand)
-        return Sample(t, leap_hand_to_joints(hand, self._frames[side]), arrival_s, mirrored=side == "left")
+        return Sample(t, frames.leap_hand_to_joints(hand, self._frames[side]), arrival_s, mirrored=side == "left")
 
     def _lost(self, why: str) -> None:
         """The "no sensor" marker, stamped on LeapC's clock just after the last frame."""

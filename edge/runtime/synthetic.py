@@ -15,15 +15,14 @@ from typing import Any
 
 from pydantic import Field
 
-from edge import synth
-from edge.synth.sequence import FRAME_US
+from edge.synth.sequence import FRAME_US, SynthConfig, stream
 from edge.runtime.base import Pacer, Sample, check_frame
 from edge.runtime.replay import DEFAULT_MAX_GAP_S
 
 log = logging.getLogger(__name__)
 
 
-class SyntheticConfig(synth.SynthConfig):  # carries type = "synthetic", the source union's discriminator
+class SyntheticConfig(SynthConfig):  # carries type = "synthetic", the source union's discriminator
     seed: int = Field(0, ge=0, description="the operator's and the stream's seed: the same seed gives the same frames")
     speed: float = Field(1.0, ge=0, le=100, description="1 at the generator's 50 Hz, 0 as fast as frames are taken")
     duration_s: float | None = Field(None, gt=0, description="s of sensor time to stream; None streams until stopped")
@@ -53,7 +52,7 @@ class SyntheticSource:
     def samples(self) -> Iterator[Sample]:
         pacer = Pacer(self.cfg.speed, self._max_gap_s, self._clock, self._sleep)
         limit_us = None if self.cfg.duration_s is None else self.cfg.duration_s * 1e6
-        for joints, t_us in synth.stream(self.cfg, seed=self.cfg.seed):
+        for joints, t_us in stream(self.cfg, seed=self.cfg.seed):
             if limit_us is not None and t_us > limit_us:
                 return
             due = pacer.wait(int(t_us))

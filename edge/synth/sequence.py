@@ -1,10 +1,10 @@
 """Synthetic SHREC'21 sequences: an operator performs 2-5 gestures between stretches of natural non-gesture motion,
 seen by a sensor with noise and dropped frames. One seed fixes every frame.
 
-    from edge import synth
-    s = synth.sequence(synth.SynthConfig(), seed=7)              # s.frames (T, 20, 7) float32, s.intervals
-    s = synth.scripted(["TWO", "GRAB", "EXPAND"], gaps_s=[2, 1.5, 4, 2], seed=1)
-    for frame, t_us in synth.stream(synth.SynthConfig(), seed=3): ...
+    from edge.synth.sequence import SynthConfig, scripted, sequence, stream
+    s = sequence(SynthConfig(), seed=7)                      # s.frames (T, 20, 7) float32, s.intervals
+    s = scripted(["TWO", "GRAB", "EXPAND"], gaps_s=[2, 1.5, 4, 2], seed=1)
+    for frame, t_us in stream(SynthConfig(), seed=3): ...
 """
 
 from __future__ import annotations

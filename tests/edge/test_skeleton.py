@@ -49,7 +49,7 @@ def test_leap_mapping_reads_the_documented_bones_in_metres():
         digits=[NS(bones=[bone(d, b) for b in range(4)]) for d in range(5)],
     )
     identity = frames.SensorFrame(np.eye(3), np.eye(3), np.zeros(3), False)  # the mapping alone, no frame change
-    out = skeleton.leap_hand_to_joints(hand, identity)
+    out = frames.leap_hand_to_joints(hand, identity)
     assert out.shape == (20, 7) and out.dtype == np.float32
     np.testing.assert_allclose(out[0, :3], [0.1, 0.2, 0.3])  # wrist, mm -> m
     np.testing.assert_allclose(out[1, :3], [0, 0.002, 0])  # thumbA: thumb intermediate.prev

@@ -5,7 +5,7 @@
     runtime     gesturelink run --source replay --input OUT/e2e.jsonl --speed 1 ... --json OUT/run.json
     subscriber  this process: the harness's recorder on gesturelink/<cell>/**, each sample stamped as it arrives
 
-A synthetic operator (edge.synth.scripted) performs CROSS then OK, `pairs` times: the controller issues a hold and a
+A synthetic operator (edge.synth's scripted) performs CROSS then OK, `pairs` times: the controller issues a hold and a
 resume for them at once (they bypass the task queue), so every recognised gesture has a command to time. Per
 gesture, from the arrival at the source of the frame that completed it (the runtime reports that moment for each
 event, `run --json`'s event_arrival_us) to: its publication, its arrival at the controller (the action log), at the

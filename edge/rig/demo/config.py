@@ -15,7 +15,7 @@ from edge.runtime.config import DEFAULT_MODEL
 
 
 class ScriptConfig(Config):
-    """The synthetic operator's performance (edge.synth.scripted): one seed fixes every frame."""
+    """The synthetic operator's performance (edge.synth.sequence.scripted): one seed fixes every frame."""
 
     labels: list[str] = Field(
         default_factory=lambda: ["TWO", "GRAB", "EXPAND"],

@@ -8,7 +8,7 @@
     display     gesturelink display --bind HOST:PORT --mode client ... (the operator's page; its URL is printed)
     observer    this process: a Zenoh client on gesturelink/<cell>/**, printing the timeline
 
-A synthetic operator (edge.synth.scripted, a fixed seed) performs TWO, GRAB and, once the tool is at the station,
+A synthetic operator (edge.synth's scripted, a fixed seed) performs TWO, GRAB and, once the tool is at the station,
 EXPAND; the recording is replayed at the recorded rate. The verdict is the tool back in its slot.
 """
 

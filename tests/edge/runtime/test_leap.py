@@ -18,7 +18,8 @@ from edge.runtime import leap as leap_src
 from edge.runtime.config import load_config
 from edge.runtime.leap import LeapConfig, LeapSource
 from edge.runtime.loop import run
-from edge.skeleton import JOINTS, leap_hand_to_joints
+from edge.frames import leap_hand_to_joints
+from edge.skeleton import JOINTS
 from edge.synth import rotations as rot
 from tests.edge.netutil import endpoint, listening, wait_until
 from tests.edge.runtime import leapc_double as double

@@ -5,8 +5,9 @@ import itertools
 import numpy as np
 import pytest
 
-from edge import synth, vocabulary
+from edge import vocabulary
 from edge.skeleton import bone_lengths
+from edge.synth import sequence as synth
 from edge.synth import stats
 from edge.synth.sequence import FRAME_US
 
