@@ -18,7 +18,8 @@ from edge.errors import GesturelinkError
 from edge.cli.common import app
 # each group module registers its commands on `app` when imported
 # in this order: the order `gesturelink --help` lists them
-from edge.cli import demo, deploy, display, model, recognize, train, bench, synth, robot, runtime  # noqa: E402,F401,I001
+from edge.cli import demo, deploy, display, model, recognize, train, bench, synth  # noqa: E402,F401
+from edge.cli import robot, runtime, rig  # noqa: E402,F401
 
 
 EXTRAS = {"pybullet": "cell", "pybullet_data": "cell", "PIL": "plots", "starlette": "display", "uvicorn": "display",

@@ -1,6 +1,6 @@
 """docs/frames.png: LeapC's frame in each tracking mode, and the training frame the model knows (edge.frames).
 
-    python -m edge.sensor.picture docs/frames.png
+    gesturelink rig frames-picture docs/frames.png
 
 Drawn from edge.frames' own matrices (the mountings' device axes, the training frame's heading and mirror), so the
 picture cannot drift from the transform.
@@ -9,7 +9,6 @@ picture cannot drift from the transform.
 from __future__ import annotations
 
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -117,7 +116,3 @@ def draw(out: str | Path) -> Path:
     out.parent.mkdir(parents=True, exist_ok=True)
     img.save(out)
     return out
-
-
-if __name__ == "__main__":
-    print(draw(sys.argv[1] if len(sys.argv) > 1 else "docs/frames.png"))

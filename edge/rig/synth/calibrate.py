@@ -1,6 +1,6 @@
 """Derive the synthetic hand's statistics from the real SHREC'21 training set, and write them as stats.json.
 
-    python -m edge.rig.synth.calibrate --data data/training_set --out edge/synth/stats.json
+    gesturelink rig calibrate --data data/training_set --out edge/synth/stats.json
 
 What is kept is compact: means, spreads and quantiles over many frames and instances (bone lengths, per-class mean
 poses, per-class joint-angle profiles at a few knots, durations, amplitudes). No real frame is stored. The run is
@@ -9,7 +9,6 @@ deterministic (the one k-means has a fixed seed), so a recalibration on the same
 
 from __future__ import annotations
 
-import argparse
 import json
 import logging
 import re
@@ -127,19 +126,3 @@ def dumps(doc: dict) -> str:
     """JSON with one line per list of numbers: small, and a diff of a recalibration still reads."""
     text = json.dumps(doc, indent=1)
     return re.sub(r"\[[-0-9.,\se]*\]", lambda m: re.sub(r"\s+", "", m.group(0)), text) + "\n"
-
-
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--data", type=Path, default=None, help="SHREC'21 training folder (default: ./data)")
-    parser.add_argument("--out", type=Path, default=STATS_PATH, help="where to write the statistics")
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(levelname).1s %(name)s: %(message)s")
-    text = dumps(calibrate(shrec.training_set(args.data)))
-    args.out.write_text(text)
-    log.info("wrote %s (%.1f KB)", args.out, len(text) / 1024)
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

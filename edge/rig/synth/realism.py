@@ -1,6 +1,6 @@
 """A realism self-check (not a test): per-class statistics of synthetic and real gestures, side by side.
 
-    python -m edge.rig.synth.realism --data data/training_set --sequences 100 --seed 0
+    gesturelink rig realism --data data/training_set --sequences 100 --seed 0
 
 Per class, medians over instances of: duration (s); palm speed (m/s); finger spread (the fingertips' mean distance
 from their centroid, cm); finger speed (the fingertips' speed relative to the palm, m/s). Computed from the frames
@@ -9,7 +9,6 @@ alone, the same way for both, so nothing of the generator's own bookkeeping is t
 
 from __future__ import annotations
 
-import argparse
 import logging
 from collections import defaultdict
 from collections.abc import Iterable
@@ -76,20 +75,3 @@ def report(real: dict[str, dict[str, float]], synth: dict[str, dict[str, float]]
         cells = "".join(f"{r[m]:>11.2f} / {s[m]:<6.2f}" for m in METRICS)
         lines.append(f"{label:<11}{cells}")
     return "\n".join(lines)
-
-
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--data", type=Path, default=None, help="SHREC'21 training folder (default: ./data)")
-    parser.add_argument("--sequences", type=int, default=100, help="synthetic sequences to generate")
-    parser.add_argument("--seed", type=int, default=0)
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.WARNING)
-    real = class_metrics(real_pairs(shrec.training_set(args.data)))
-    synth = class_metrics(synthetic_pairs(args.sequences, args.seed, SynthConfig()))
-    print(report(real, synth))
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

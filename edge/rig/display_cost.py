@@ -1,6 +1,6 @@
 """What the display costs the edge box: the runtime's CPU with and without its hand stream, and the stream's bytes.
 
-    python -m edge.display.cost --seconds 30 --repeats 2 --json runs/display-cost.json
+    gesturelink rig display-cost --seconds 30 --repeats 2 --json runs/display-cost.json
 
 Each run starts `gesturelink run --source synthetic --speed 1` (the synthetic operator in real time, 50 Hz, the
 shipped model) as its own process, listening on loopback, with a subscriber on its hand key in this process (a
@@ -12,7 +12,6 @@ the hand key's payload bytes and messages are counted over the same window. Runs
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import signal
@@ -24,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from edge import bus, wire
-from edge.runtime.config import DEFAULT_MODEL
+from edge.rig.processes import free_port
 
 TICK_S = 1.0 / os.sysconf("SC_CLK_TCK")
 WARMUP_S = 5.0  # model loaded, first windows run, allocations settled
@@ -77,8 +76,7 @@ def one_run(hand: bool, seconds: float, model: Path, port: int) -> dict[str, Any
 
 
 def measure(seconds: float, repeats: int, model: Path) -> dict[str, Any]:
-    from edge.rig.processes import free_port
-
+    """`repeats` runs without and with the hand stream, alternating; their figures and the means."""
     runs = [one_run(hand, seconds, model, free_port()) for _ in range(repeats) for hand in (False, True)]
     mean = lambda hand, k: sum(r[k] for r in runs if r["hand_stream"] == hand) / repeats  # noqa: E731
     return {"seconds": seconds, "repeats": repeats, "model": str(model), "cpus": os.cpu_count(), "runs": runs,
@@ -88,24 +86,11 @@ def measure(seconds: float, repeats: int, model: Path) -> dict[str, Any]:
             "hand_messages_per_s": round(mean(True, "hand_messages_per_s"), 2)}
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seconds", type=float, default=30.0, help="measured wall time per run, s")
-    ap.add_argument("--repeats", type=int, default=2, help="runs with and without the hand stream, alternating")
-    ap.add_argument("--model", type=Path, default=DEFAULT_MODEL)
-    ap.add_argument("--json", type=Path, default=None, help="also write the figures here")
-    a = ap.parse_args()
-    result = measure(a.seconds, a.repeats, a.model)
-    for r in result["runs"]:
-        print(f"hand stream {'on ' if r['hand_stream'] else 'off'}: runtime CPU {r['cpu_percent_of_one_core']:5.2f} % "
-              f"of one core over {r['wall_s']:.0f} s; hand key {r['hand_bytes_per_s']:7.1f} B/s, "
-              f"{r['hand_messages_per_s']:.2f} msg/s")
-    print(f"mean: CPU {result['cpu_percent_without']:.2f} % without, {result['cpu_percent_with']:.2f} % with the "
-          f"hand stream; {result['hand_bytes_per_s']:.0f} B/s ({result['hand_messages_per_s']:.1f} msg/s) on the key")
-    if a.json:
-        a.json.parent.mkdir(parents=True, exist_ok=True)
-        a.json.write_text(json.dumps(result, indent=1) + "\n")
-
-
-if __name__ == "__main__":
-    main()
+def lines(result: dict[str, Any]) -> list[str]:
+    """What each run measured, and the means."""
+    out = [f"hand stream {'on ' if r['hand_stream'] else 'off'}: runtime CPU {r['cpu_percent_of_one_core']:5.2f} % "
+           f"of one core over {r['wall_s']:.0f} s; hand key {r['hand_bytes_per_s']:7.1f} B/s, "
+           f"{r['hand_messages_per_s']:.2f} msg/s" for r in result["runs"]]
+    return out + [f"mean: CPU {result['cpu_percent_without']:.2f} % without, {result['cpu_percent_with']:.2f} % with "
+                  f"the hand stream; {result['hand_bytes_per_s']:.0f} B/s ({result['hand_messages_per_s']:.1f} msg/s) "
+                  "on the key"]
