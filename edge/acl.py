@@ -40,10 +40,10 @@ from edge.config import Config
 ETC = "/etc/gesturelink"
 # What each station key is: the keyboard's commands, the runtime's token and queryable, the hold lane both inputs
 # write, and everything else the edge runtime publishes (a topic added to wire.StationTopic is the edge box's unless
-# it is named here).
+# wire.KEYBOARD_TOPICS names it).
 TOKEN, QUERYABLE, HOLD = "alive", "status", "hold"
-KEYBOARD_PUTS = ("keys", HOLD, "keyboard_heartbeat")
-EDGE_PUTS = tuple(t for t in wire.STATION_TOPICS if t not in ("keys", "keyboard_heartbeat", TOKEN, QUERYABLE))
+KEYBOARD_PUTS = wire.KEYBOARD_TOPICS
+EDGE_PUTS = tuple(t for t in wire.RUNTIME_TOPICS if t not in (TOKEN, QUERYABLE))
 # what the controller subscribes to, besides the tokens
 CONTROLLER_READS = ("gesture", HOLD, "keys", "heartbeat", "keyboard_heartbeat")
 READS = ["declare_subscriber", "declare_liveliness_subscriber", "liveliness_query", "query"]  # ingress: asking

@@ -11,10 +11,18 @@ the second kind; the probe every model carries (edge.model) shows it on the CPU 
 
 from __future__ import annotations
 
+import logging
+import os
 import platform
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict, Field
+
+from edge.errors import InputError
+
+log = logging.getLogger(__name__)
 
 CPUINFO = Path("/proc/cpuinfo")
 # the flags (x86, as /proc/cpuinfo spells them) and features (aarch64) that decide the kernel
@@ -75,3 +83,25 @@ def u8s8_kernel(cpu: CpuFeatures) -> tuple[str, bool]:
     if cpu.has("avx2"):
         return "avx2 vpmaddubsw, pair sums saturate at int16", True
     return "sse: widened to int16, pmaddwd into int32", False
+
+
+@contextmanager
+def pinned_thread(cpu: int | None, field: str = "inference_cpu") -> Iterator[int | None]:
+    """Pin the calling thread alone to `cpu` (Linux applies sched_setaffinity(0) to the calling thread: threads
+    started before keep their cores, threads it starts meanwhile inherit the pin), restore its affinity on the way
+    out, and yield the CPU (None: not pinned). The runtime pins its loop after Zenoh's threads have started, so on a
+    2-core box the recognizer gets a core of its own while Zenoh's I/O uses both (systemd's CPUAffinity= pins the
+    whole process, Zenoh's threads too); the benchmark pins before it starts the loop, everything on one core."""
+    if cpu is None:
+        yield None
+        return
+    if cpu not in os.sched_getaffinity(0):
+        raise InputError("flags", f"CPU {cpu} is not available to this process "
+                                  f"(allowed: {sorted(os.sched_getaffinity(0))})", field=field)
+    before = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, {cpu})
+    log.info("Pinned this thread to CPU %d; threads started before it keep CPUs %s", cpu, sorted(before))
+    try:
+        yield cpu
+    finally:
+        os.sched_setaffinity(0, before)

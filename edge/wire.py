@@ -174,7 +174,8 @@ class CobotState(Message):
     cell: Id
     cobot: Id
     mode: Literal["idle", "moving", "holding", "fault"]
-    task: str | None = Field(None, max_length=128, description="the running task, e.g. 'fetch 2 -> s1'")
+    task: str | None = Field(None, max_length=128,
+                             description="the running task, worded by edge.captions: e.g. 'fetch tool 2 -> s1'")
     tool_in_hand: Tool | None = None
     tool_at: dict[str, str] = Field(default_factory=dict, description="tool number -> 'slot' | station id | 'gripper'")
     joints_rad: list[float] = Field(default_factory=list, max_length=16)
@@ -252,7 +253,11 @@ def _wire_error(e: ValidationError, what: str, key: str) -> WireError:
 StationTopic = Literal["gesture", "hold", "scores", "hand", "alive", "status", "keys", "heartbeat",
                        "keyboard_heartbeat"]
 STATION_TOPICS: tuple[str, ...] = StationTopic.__args__
-COBOT_TOPICS: tuple[str, ...] = ("command", "state", "event", "status")
+KEYBOARD_TOPICS: tuple[str, ...] = ("keys", "hold", "keyboard_heartbeat")  # what a keyboard puts (hold: its lane)
+# what an edge runtime declares: every station topic but the keyboard's own
+RUNTIME_TOPICS: tuple[str, ...] = tuple(t for t in STATION_TOPICS if t == "hold" or t not in KEYBOARD_TOPICS)
+CobotTopic = Literal["command", "state", "event", "status"]
+COBOT_TOPICS: tuple[str, ...] = CobotTopic.__args__
 READY = "ready"  # the controller's liveliness token, beside its topics: it is declared, never put
 
 
@@ -278,7 +283,7 @@ def stations_key(cell: str, topic: StationTopic, station: str = "*") -> str:
     return f"{ROOT}/{check_id(cell, 'cell')}/{chunk}/{topic}"
 
 
-def cobot_key(cell: str, cobot: str, topic: Literal["command", "state", "event", "status", "ready"]) -> str:
+def cobot_key(cell: str, cobot: str, topic: CobotTopic | Literal["ready"]) -> str:
     """One cobot's key; cobot "*": every cobot of the cell (a subscription or a liveliness query)."""
     chunk = cobot if cobot == "*" else check_id(cobot, "cobot")
     return f"{ROOT}/{check_id(cell, 'cell')}/cobot/{chunk}/{topic}"

@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal, Protocol
 
-from edge import wire
+from edge import captions, wire
 
 SkillName = Literal["home", "fetch", "return"]
 ReportKind = Literal["started", "delivered", "returned", "done", "failed"]
@@ -31,11 +31,7 @@ class Skill:
     station: str | None = None
 
     def describe(self) -> str:
-        if self.name == "fetch":
-            return f"fetch {self.tool} -> {self.station}"
-        if self.name == "return":
-            return f"return {self.tool if self.tool is not None else 'in hand'} -> slot"
-        return "home"
+        return captions.task_words(self.name, self.tool, self.station)
 
 
 @dataclass(frozen=True)

@@ -26,7 +26,7 @@ from collections import Counter, deque
 from dataclasses import dataclass
 from typing import Iterable
 
-from edge import wire
+from edge import captions, wire
 from edge.controller.config import GrammarConfig
 from edge.controller.gate import Gate, Input, Selection
 
@@ -152,7 +152,7 @@ class Grammar:
         log.warning("station %s lost", station)
         for cmd in [c for c in self.queue if c.station == station]:
             self.queue.remove(cmd)
-            self._event("rejected", now_us, cmd, reason=f"station {station} lost before {_task(cmd)} started")
+            self._event("rejected", now_us, cmd, reason=f"station {station} lost before {captions.task(cmd)} started")
         if self.running is not None and self.running.station == station:
             self._hold(station, LOST, f"station {station} lost", self.running.origin, None, now_us)
         return self._flush()
@@ -169,7 +169,7 @@ class Grammar:
             if kind == "failed":
                 # later tasks were planned on a state that no longer holds: drop them, the operators ask again
                 for queued in list(self.queue):
-                    self._event("rejected", now_us, queued, reason=f"dropped: {_task(cmd)} failed")
+                    self._event("rejected", now_us, queued, reason=f"dropped: {captions.task(cmd)} failed")
                 self.queue.clear()
             self._issue(now_us)
         return self._flush()
@@ -294,7 +294,7 @@ class Grammar:
         if not mine:
             return self._reject(item, now_us, f"nothing pending at station {item.station} to cancel")
         self.queue.remove(mine[-1])
-        self._accept(item, now_us, f"cancelled {_task(mine[-1])} before it started", command_seq=mine[-1].seq)
+        self._accept(item, now_us, f"cancelled {captions.task(mine[-1])} before it started", command_seq=mine[-1].seq)
 
     def _hold(self, station: str, why: str, reason: str, origin: str, cause: int | None, now_us: int) -> None:
         # never refused, even when already holding: a protective stop is always honoured and always confirmed;
@@ -350,7 +350,8 @@ class Grammar:
         ahead = len(self.queue) + (self.running is not None)
         why = "cobot held" if self.holds else f"{ahead} ahead" if ahead else None
         self.queue.append(cmd)
-        self._accept(item, now_us, f"{_task(cmd)} " + (f"queued ({why})" if why else "accepted"), command_seq=cmd.seq)
+        self._accept(item, now_us, f"{captions.task(cmd)} " + (f"queued ({why})" if why else "accepted"),
+                     command_seq=cmd.seq)
         self._issue(now_us)
 
     def _issue(self, now_us: int) -> None:
@@ -359,7 +360,7 @@ class Grammar:
             cmd = self.queue.popleft().model_copy(update={"issued_time_us": now_us})
             self.running = cmd
             self.counters["tasks_issued"] += 1
-            log.info("issuing command %d: %s (cause %s seq %s)", cmd.seq, _task(cmd), cmd.origin, cmd.cause_seq)
+            log.info("issuing command %d: %s (cause %s seq %s)", cmd.seq, captions.task(cmd), cmd.origin, cmd.cause_seq)
             self._out.append(cmd)
 
     def _planned(self) -> dict[str, str]:
@@ -413,10 +414,3 @@ def _of(source: str) -> str:
     """How a heartbeat source is named after its station: the runtime is the station itself."""
     return "" if source == "runtime" else f"'s {source}"
 
-
-def _task(cmd: wire.CobotCommand) -> str:
-    if cmd.action == "fetch":
-        return f"fetch {cmd.tool} -> {cmd.station}"
-    if cmd.action == "return":
-        return f"return {cmd.tool} from {cmd.station}"
-    return cmd.action

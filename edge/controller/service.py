@@ -54,8 +54,7 @@ MAX_MESSAGE_BYTES = 65_536
 class ControllerService:
     def __init__(self, cfg: ControllerConfig, action_log: str | Path | None = None):
         self.cfg = cfg
-        self.keys = {t: wire.cobot_key(cfg.cell, cfg.cobot, t) for t in ("command", "state", "event", "status",
-                                                                          wire.READY)}
+        self.keys = {t: wire.cobot_key(cfg.cell, cfg.cobot, t) for t in (*wire.COBOT_TOPICS, wire.READY)}
         self.inbox = Inbox(cfg.cell, cfg.robot.stations, cfg.inbox_size, cfg.lane_budget, cfg.hold_budget,
                            cfg.max_payload_bytes)
         self.timer = StageTimer()

@@ -13,16 +13,14 @@ from __future__ import annotations
 
 import json
 import logging
-import os
 import threading
 import time
 from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from edge import frames, glitch, vocabulary, wire
+from edge import cpu, frames, glitch, vocabulary, wire
 from edge.decoder import DecoderEvent
 from edge.errors import InputError
 from edge.model import OnnxModel, load_model as load_checked
@@ -83,32 +81,10 @@ def run(cfg: RuntimeConfig, stop: threading.Event | None = None, model: OnnxMode
     model = model or load_model(cfg)
     source = source or open_source(cfg.source, max_gap_s=cfg.resample.max_gap_ms / 1e3)
     with source, StationBus(cfg.zenoh, cfg.cell, cfg.station, cfg.publish) as station, \
-            pinned_thread(cfg.inference_cpu):
+            cpu.pinned_thread(cfg.inference_cpu):
         station.model_check = model.check.short() if model.check else None
         station.wait_for_subscriber()
         return Loop(cfg, model, source, station).run(stop or threading.Event())
-
-
-@contextmanager
-def pinned_thread(cpu: int | None):
-    """Pin the calling thread alone to `cpu` (Linux applies sched_setaffinity(0) to the calling thread; threads
-    started before, Zenoh's and the heartbeat's, keep their cores), and restore its affinity on the way out. On a
-    2-core box the recognizer gets a core of its own while Zenoh's I/O uses both, where pinning the whole process
-    (systemd's CPUAffinity=) put Zenoh's threads on the inference core too."""
-    if cpu is None:
-        yield
-        return
-    if cpu not in os.sched_getaffinity(0):
-        raise InputError("flags", f"CPU {cpu} is not available to this process "
-                                  f"(allowed: {sorted(os.sched_getaffinity(0))})", field="inference_cpu")
-    before = os.sched_getaffinity(0)
-    os.sched_setaffinity(0, {cpu})
-    log.info("Pinned the loop thread (inference) to CPU %d; threads started before it keep CPUs %s", cpu,
-             sorted(before))
-    try:
-        yield
-    finally:
-        os.sched_setaffinity(0, before)
 
 
 class Loop:

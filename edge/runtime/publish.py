@@ -107,8 +107,7 @@ class StationBus:
 
     def __init__(self, zenoh_cfg: bus.ZenohConfig, cell: str, station: str, cfg: PublishConfig):
         self.zenoh_cfg, self.cell, self.station, self.cfg = zenoh_cfg, cell, station, cfg
-        self.keys = {t: wire.station_key(cell, station, t)
-                     for t in ("gesture", "hold", "scores", "hand", "alive", "status", "heartbeat")}
+        self.keys = {t: wire.station_key(cell, station, t) for t in wire.RUNTIME_TOPICS}
         self.health = Health()
         self.counters = {"heartbeats": 0, "unmatched_events": 0}
         self.status = bus.PreparedReply(self.keys["status"])

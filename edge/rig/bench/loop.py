@@ -15,13 +15,12 @@ import os
 import platform
 import tempfile
 import time
-from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 import numpy as np
 
-from edge import shrec
+from edge import cpu, shrec
 from edge.bus import ZenohConfig
 from edge.model import OrtConfig
 from edge.runtime import recording
@@ -31,6 +30,7 @@ from edge.runtime import loop
 from edge.runtime.publish import PublishConfig
 from edge.runtime.replay import ReplayConfig
 from edge.runtime.resample import interpolate
+from edge.skeleton import FINGERS, NUM_JOINTS, ROOT, VALUES_PER_JOINT
 
 log = logging.getLogger(__name__)
 
@@ -49,7 +49,8 @@ def run(model: str | Path = DEFAULT_MODEL, input: str | Path | None = None, dura
     )
     loaded = loop.load_model(cfg)  # a bad model path fails here, before any work
     times, joints, what = _frames(input, duration_s)
-    with tempfile.TemporaryDirectory() as tmp, _pinned(core) as pinned:
+    core = core if hasattr(os, "sched_setaffinity") else None  # pinning is Linux's; elsewhere the figures say None
+    with tempfile.TemporaryDirectory() as tmp, cpu.pinned_thread(core, field="core") as pinned:
         path = Path(tmp) / "bench.jsonl"
         _write_upsampled(path, times, joints, sensor_hz, what)
         cfg = cfg.model_copy(update={"source": ReplayConfig(input=path, speed=1.0)})
@@ -99,16 +100,16 @@ def _moving_hand(duration_s: float, rate_hz: float = 50.0) -> tuple[np.ndarray, 
     """A rigid hand fan (palm plus five straight digits) swinging and curling: motion, not a gesture."""
     n = int(duration_s * rate_hz) + 1
     t = np.arange(n) / rate_hz
-    base = np.zeros((20, 7), dtype=np.float32)
+    base = np.zeros((NUM_JOINTS, VALUES_PER_JOINT), dtype=np.float32)
     base[:, 6] = 1.0  # identity quaternions
-    for digit, (first, count) in enumerate(((1, 3), (4, 4), (8, 4), (12, 4), (16, 4))):
+    for digit, chain in enumerate(FINGERS.values()):
         angle = np.radians(-40 + 20 * digit)
-        for k in range(count):
+        for k, joint in enumerate(chain):
             r = 0.07 + 0.025 * k
-            base[first + k, :3] = (r * np.sin(angle), 0.0, r * np.cos(angle))
+            base[joint, :3] = (r * np.sin(angle), 0.0, r * np.cos(angle))
     frames = np.repeat(base[None], n, axis=0)
     frames[:, :, 0] += 0.05 * np.sin(2 * np.pi * 0.5 * t)[:, None]
-    frames[:, :, 1] += 0.03 * np.sin(2 * np.pi * 1.3 * t)[:, None] * (np.arange(20) > 0)
+    frames[:, :, 1] += 0.03 * np.sin(2 * np.pi * 1.3 * t)[:, None] * (np.arange(NUM_JOINTS) != ROOT)
     return np.round(t * 1e6).astype(np.int64), frames, "synthetic moving hand"
 
 
@@ -121,17 +122,3 @@ def _write_upsampled(path: Path, times: np.ndarray, joints: np.ndarray, hz: floa
             i = min(int(np.searchsorted(times, t, side="right")) - 1, len(times) - 2)
             alpha = (t - times[i]) / (times[i + 1] - times[i])
             w.write(Sample(int(round(t)), interpolate(joints[i], joints[i + 1], float(alpha)), 0.0))
-
-
-@contextmanager
-def _pinned(core: int | None) -> Iterator[int | None]:
-    """Pin this thread, and every thread it starts meanwhile (Zenoh's, ORT's), to one core; restore after."""
-    if core is None or not hasattr(os, "sched_setaffinity"):
-        yield None
-        return
-    before = os.sched_getaffinity(0)
-    os.sched_setaffinity(0, {core})
-    try:
-        yield core
-    finally:
-        os.sched_setaffinity(0, before)

@@ -27,7 +27,7 @@ def test_a_fetch_reports_started_delivered_done_on_its_clock_and_moves_the_tool(
     [(kind, t)] = [(r.kind, r.time_s) for r in robot.step(STEP)]
     assert (kind, t) == ("started", round(STEP, 6))  # reports carry their time to the microsecond, as the sim's
     s = robot.state()
-    assert (s.mode, s.task, s.tool_in_hand, s.tool_at["2"]) == ("moving", "fetch 2 -> s1", 2, "gripper")
+    assert (s.mode, s.task, s.tool_in_hand, s.tool_at["2"]) == ("moving", "fetch tool 2 -> s1", 2, "gripper")
     reports = dict(run_until_done(robot))
     assert reports["delivered"] == pytest.approx(0.5, abs=STEP) and reports["done"] == pytest.approx(1.0, abs=STEP)
     s = robot.state()

@@ -23,7 +23,7 @@ def test_the_gif_frames_carry_gesture_command_and_mode(tmp_path):
         for i in range(48):
             loop.step(T0_US + 100_000 + i * 4_167)
         assert loop.captions() == ("gesture: GRAB 0.90 (s1)", "command: fetch tool 2 -> s1",
-                                   "cobot: moving: fetch 2 -> s1")
+                                   "cobot: moving: fetch tool 2 -> s1")
         frames = len(cell.recorder.frames)
         frame = np.asarray(cell.recorder.frames[-1])
         band, scene = frame[:10, 200:], frame[-60:, :]

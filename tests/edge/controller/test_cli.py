@@ -22,7 +22,7 @@ def run(*args):
 def test_cell_demo_fetches_and_returns(tmp_path):
     r = run("cell", "demo", "--tool", "1", "--station", "s2", "--joint-speed", "2.0", "--tool-speed", "1.0")
     assert r.returncode == 0, r.stderr
-    assert "fetch 1 -> s2" in r.stdout and "delivered at" in r.stdout and "returned at" in r.stdout
+    assert "fetch tool 1 -> s2" in r.stdout and "delivered at" in r.stdout and "returned at" in r.stdout
     assert "'1': 'slot'" in r.stdout
 
 

@@ -209,12 +209,12 @@ def test_tasks_run_one_at_a_time_and_queued_tasks_of_a_lost_station_are_dropped(
     fetch_two(g, "s1")
     g.gesture(gesture("THREE", 1, T0_US + 1_000 * MS, "s2"), T0_US + 1_000 * MS)
     out = g.gesture(gesture("GRAB", 2, T0_US + 1_100 * MS, "s2"), T0_US + 1_100 * MS)
-    assert not commands(out) and events(out, "accepted")[-1].reason == "fetch 3 -> s2 queued (1 ahead)"
+    assert not commands(out) and events(out, "accepted")[-1].reason == "fetch tool 3 -> s2 queued (1 ahead)"
     g.gesture(gesture("FOUR", 3, T0_US + 1_600 * MS, "s2"), T0_US + 1_600 * MS)
     out = g.gesture(gesture("GRAB", 4, T0_US + 1_700 * MS, "s2"), T0_US + 1_700 * MS)
     assert "station s2 already has tool 3" in events(out, "rejected")[0].reason  # planned: tool 3 goes there first
     out = g.liveliness("s2", False, T0_US + 2_000 * MS)
-    assert events(out, "rejected")[0].reason == "station s2 lost before fetch 3 -> s2 started" and not g.snapshot().queue
+    assert events(out, "rejected")[0].reason == "station s2 lost before fetch tool 3 -> s2 started" and not g.snapshot().queue
     out = g.robot("done", T0_US + 5_000 * MS)
     assert events(out, "done") and not commands(out) and g.snapshot().running is None
 
@@ -240,7 +240,7 @@ def test_a_hold_while_idle_is_honoured_and_blocks_new_tasks_until_resumed(g):
     assert commands(out, "hold")
     out = fetch_two(g, seq=2, t=T0_US + 100 * MS)
     assert not commands(out, "fetch") and len(g.snapshot().queue) == 1
-    assert events(out, "accepted")[-1].reason == "fetch 2 -> s1 queued (cobot held)"
+    assert events(out, "accepted")[-1].reason == "fetch tool 2 -> s1 queued (cobot held)"
     out = g.gesture(gesture("OK", 4, T0_US + 700 * MS), T0_US + 700 * MS)
     assert [c.action for c in commands(out)] == ["resume", "fetch"]
 
@@ -264,7 +264,7 @@ def test_a_failed_task_drops_the_queue(g):
     g.gesture(gesture("GRAB", 4, T0_US + 800 * MS, "s2"), T0_US + 800 * MS)
     out = g.robot("failed", T0_US + 2_000 * MS, reason="grasp of tool 2 missed")
     assert events(out, "failed")[0].reason == "grasp of tool 2 missed"
-    assert events(out, "rejected")[0].reason == "dropped: fetch 2 -> s1 failed" and not g.snapshot().queue
+    assert events(out, "rejected")[0].reason == "dropped: fetch tool 2 -> s1 failed" and not g.snapshot().queue
 
 
 def test_grammar_config_refuses_unknown_and_ambiguous_gestures():

@@ -141,9 +141,9 @@ def test_the_page_shows_recognition_the_fetch_and_a_hold(browser, tmp_path):
         _wait_text(browser, "#grammar-s1", r"tool 2 selected, GRAB to fetch, \d s left", STORY_S, demo)
         recent = _wait_text(browser, "#recent-s1", r"TWO \d\.\d\d → GRAB \d\.\d\d", STORY_S, demo)
         assert _text(browser, "#gesture-s1 .label") in ("GRAB", "EXPAND"), recent
-        _wait_text(browser, "#cobot-task", r"task: fetch 2 -> s1", 15, demo)
+        _wait_text(browser, "#cobot-task", r"task: fetch tool 2 -> s1", 15, demo)
         _wait_text(browser, "#cobot-mode", r"arm1 moving", 15, demo)
-        _wait_text(browser, "#grammar-s1", r"fetch 2 -> s1 under way: CROSS to hold", 15, demo)
+        _wait_text(browser, "#grammar-s1", r"fetch tool 2 -> s1 under way: CROSS to hold", 15, demo)
         _wait_text(browser, "#command", r"last command: fetch tool 2 -> s1 \(gesture", 15, demo)
         assert _text(browser, "#sensor-s1") == "hand" and "alive" in _text(browser, "#alive-s1")
         time.sleep(0.5)  # let the hand and the arm move on a little for the picture (nothing is asserted on it)

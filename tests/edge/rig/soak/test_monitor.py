@@ -54,7 +54,7 @@ def test_holds_on_the_hold_lane_number_on_with_their_inputs_other_key():
 
 def test_a_command_number_never_published_is_a_gap_unless_an_event_explains_it():
     m = Monitor("c1", "arm1")
-    m.message(EVENT_KEY, _event("accepted", 1, command_seq=2, cause_seq=1, station="s2", reason="fetch 1 -> s2"))
+    m.message(EVENT_KEY, _event("accepted", 1, command_seq=2, cause_seq=1, station="s2", reason="fetch tool 1 -> s2 accepted"))
     m.message(EVENT_KEY, _event("accepted", 2, command_seq=2, cause_seq=2, station="s2", reason="cancelled fetch"))
     m.message(EVENT_KEY, _event("accepted", 3, command_seq=4, cause_seq=3, station="s2", reason="queued"))
     for seq in (1, 3, 6):  # 2 cancelled, 4 still queued, 5 lost
