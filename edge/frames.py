@@ -185,6 +185,15 @@ def leap_hand_to_joints(hand: Any, frame: SensorFrame | None = None) -> np.ndarr
 
 # ---- facts of the training frame, measured from the positions alone (the inverse checks use them) ---------------
 
+def back_of_hand(positions: np.ndarray) -> np.ndarray:
+    """(T, 3) unit (indexA - palm) x (pinkyA - palm) of (T, 20, >=3) positions (m): out of the back of the hand for
+    the training hands' handedness (out of the palm for a physical right hand in LeapC's right-handed frame)."""
+    p = np.asarray(positions, dtype=np.float64)[..., :3]
+    index_a, pinky_a = FINGERS["index"][0], FINGERS["pinky"][0]
+    normal = np.cross(p[:, index_a] - p[:, ROOT], p[:, pinky_a] - p[:, ROOT])
+    return normal / np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), 1e-12)
+
+
 def chirality(positions: np.ndarray, min_mm: float = 5.0) -> np.ndarray:
     """(T,) +1 / -1 / 0 per frame of (T, 20, >=3) positions (m): the sign of (indexA - palm) x (pinkyA - palm)
     along the curl of the four fingers (their tips minus their roots), 0 where the hand is too flat to tell.
@@ -193,9 +202,6 @@ def chirality(positions: np.ndarray, min_mm: float = 5.0) -> np.ndarray:
     physical right hand in LeapC's right-handed frame gives +1.
     """
     p = np.asarray(positions, dtype=np.float64)[..., :3]
-    index_a, pinky_a = FINGERS["index"][0], FINGERS["pinky"][0]
-    normal = np.cross(p[:, index_a] - p[:, ROOT], p[:, pinky_a] - p[:, ROOT])
-    normal /= np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), 1e-12)
     curl = sum(p[:, chain[-1]] - p[:, chain[0]] for name, chain in FINGERS.items() if name != "thumb")
-    v = np.einsum("ij,ij->i", normal, curl)
+    v = np.einsum("ij,ij->i", back_of_hand(p), curl)
     return np.where(np.abs(v) * 1e3 > min_mm, np.sign(v), 0.0)

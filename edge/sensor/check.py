@@ -24,7 +24,7 @@ from edge.runtime import recording
 from edge.runtime.base import Sample
 from edge.runtime.record import record
 from edge.runtime.resample import Frame, Resampler
-from edge.skeleton import JOINTS
+from edge.skeleton import EDGES, FINGERS, ROOT
 from edge.synth import rotations as rot
 from edge.synth import stats as synth_stats
 from edge.synth.stats import SENSOR_BAND_HZ
@@ -91,9 +91,9 @@ def reference() -> dict[str, Any]:
     """The training hands' numbers from stats.json: rest palm normal and finger direction, hand size, noise."""
     s = synth_stats.load()
     r = rot.quat_to_matrix(np.asarray(s.rest.orientation))  # SHREC'21 palm: local x fingers, -y the palm side
-    middle = JOINTS.index("middleA")
+    bone = [child for _, child in EDGES].index(FINGERS["middle"][0])  # palm -> middleA, in EDGES order
     return {"finger_direction": r[:, 0], "palm_normal": -r[:, 1], "orientation_sd_deg": s.rest.orientation_sd_deg,
-            "palm_to_middle_mm": s.hand.bones_mm[middle - 1], "sensor_mm": s.noise.sensor_mm}
+            "palm_to_middle_mm": s.hand.bones_mm[bone], "sensor_mm": s.noise.sensor_mm}
 
 
 def _angle_deg(a: np.ndarray, b: np.ndarray) -> float:
@@ -141,10 +141,9 @@ def evaluate(rec: recording.Recording, source_drops: int = 0) -> Report:
                        f"{same:.1%} of the frames have the training hands' handedness (need {CHIRALITY_MIN:.0%})"
                        + (": the hands arrive MIRRORED (a frame flipped somewhere: tracking_mode, a left hand read "
                           "as right, a driver in left-handed coordinates)" if mirrored else "")))
-    normal = -np.cross(pos[:, 4] - pos[:, 0], pos[:, 16] - pos[:, 0])  # the palm side, given the training handedness
-    normal = (normal / np.linalg.norm(normal, axis=1, keepdims=True)).mean(axis=0)
-    fingers = pos[:, 8] - pos[:, 0]
-    fingers = (fingers / np.linalg.norm(fingers, axis=1, keepdims=True)).mean(axis=0)
+    normal = -frames.back_of_hand(pos).mean(axis=0)  # the palm side, given the training handedness
+    middle = pos[:, FINGERS["middle"][0]] - pos[:, ROOT]
+    fingers = (middle / np.linalg.norm(middle, axis=1, keepdims=True)).mean(axis=0)
     for name, v, r in (("palm normal", normal, ref["palm_normal"]), ("finger direction", fingers,
                                                                        ref["finger_direction"])):
         a = _angle_deg(v, r)
@@ -158,7 +157,7 @@ def evaluate(rec: recording.Recording, source_drops: int = 0) -> Report:
         out.append(Verdict(name, a <= MAX_ANGLE_DEG, round(a, 1), "deg", f"<= {MAX_ANGLE_DEG:g}",
                            f"{a:.0f} deg from the training hands' mean ({_fmt(v)} vs {_fmt(r)}; need "
                            f"{MAX_ANGLE_DEG:g})" + hint))
-    size = float(np.median(np.linalg.norm(pos[:, 8] - pos[:, 0], axis=1))) * 1e3
+    size = float(np.median(np.linalg.norm(middle, axis=1))) * 1e3
     ratio = size / ref["palm_to_middle_mm"]
     out.append(Verdict("hand size", SIZE_RANGE[0] <= ratio <= SIZE_RANGE[1], round(size, 1), "mm",
                        f"{SIZE_RANGE[0]}-{SIZE_RANGE[1]} x {ref['palm_to_middle_mm']:.1f}",
