@@ -21,7 +21,9 @@ def task_words(action: str, tool: int | None, station: str | None) -> str:
     if action == "fetch":
         return f"fetch tool {tool} -> {station}"
     if action == "return":
-        return f"return tool {'in hand' if tool is None else tool}" + (f" from {station}" if station else "")
+        if tool is None:  # the grammar resolves it (the tool at the station), the robot takes the one in hand
+            return f"return the tool from {station}" if station else "return the tool in hand"
+        return f"return tool {tool}" + (f" from {station}" if station else "")
     return action
 
 

@@ -24,7 +24,7 @@ from typing import Any, Callable, Iterable, Iterator, TextIO
 import zenoh
 from pydantic import Field
 
-from edge import bus, wire
+from edge import bus, captions, wire
 from edge.cellspec import CellSpec, FromCellSpec, one_of
 from edge.controller.gate import Selection
 from edge.errors import InputError, read_lines
@@ -96,7 +96,7 @@ class KeyComposer:
         self.seq += 1
         cmd = wire.CobotCommand(seq=self.seq, cell=self.cfg.cell, cobot=self.cfg.cobot, action=action, tool=tool,
                                 station=self.cfg.station, origin="keyboard", issued_time_us=now_us)
-        return cmd, f"sent {action}{f' {tool}' if tool else ''} (seq {self.seq})"
+        return cmd, f"sent {captions.task(cmd)} (seq {self.seq})"
 
 
 @dataclass(frozen=True)

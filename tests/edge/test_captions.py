@@ -13,7 +13,8 @@ from tests.edge.controller.messages import MOCK_ROBOT, T0_US, commands, events, 
 def test_the_words_of_each_task():
     assert captions.task_words("fetch", 2, "s1") == "fetch tool 2 -> s1"
     assert captions.task_words("return", 3, "s2") == "return tool 3 from s2"
-    assert captions.task_words("return", None, None) == "return tool in hand"
+    assert captions.task_words("return", None, "s1") == "return the tool from s1"
+    assert captions.task_words("return", None, None) == "return the tool in hand"
     assert captions.task_words("home", None, None) == "home"
     assert captions.task(None) == "-"
     assert captions.mode("moving", "fetch tool 2 -> s1") == "moving: fetch tool 2 -> s1"

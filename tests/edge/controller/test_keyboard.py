@@ -51,7 +51,7 @@ def test_a_scripted_keyboard_drives_the_controller_over_zenoh(endpoint, service,
     cfg = kb.KeyboardConfig(cell=CELL, cobot=COBOT, station="s1", zenoh=bus.ZenohConfig(connect=[endpoint]))
     lines = []
     sent = kb.run(cfg, [kb.TimedKey(0.0, "2"), kb.TimedKey(0.3, "g")], echo=lines.append)
-    assert sent == kb.Sent(1, 0) and lines == ["tool 2 selected: g to fetch it", "sent fetch 2 (seq 1)"]
+    assert sent == kb.Sent(1, 0) and lines == ["tool 2 selected: g to fetch it", "sent fetch tool 2 -> s1 (seq 1)"]
     cmd = station.wait_for(lambda m: m["kind"] == "command")
     assert (cmd["action"], cmd["tool"], cmd["station"], cmd["origin"]) == ("fetch", 2, "s1", "keyboard")
 

@@ -103,7 +103,7 @@ def test_the_keyboard_fallback_publishes_on_the_keys_topic_only(display):
             session.declare_subscriber("gesturelink/cell1/cobot/**", command):
         assert _post(base + "/api/keys", {"station": "s1", "key": "2"})[1]["sent"] is False  # a digit only selects
         status, body = _post(base + "/api/keys", {"station": "s1", "key": "g"})
-        assert status == 200 and body["sent"] and body["line"].startswith("sent fetch 2")
+        assert status == 200 and body["sent"] and body["line"].startswith("sent fetch tool 2 -> s1")
         assert wait_until(lambda: keys.queue.qsize() == 1, 10)
         key, payload, _ = keys.get()
         cmd = wire.decode(wire.CobotCommand, payload, key)
