@@ -1,11 +1,13 @@
-"""Every example command in README.md runs as written, in the README's order, in a fresh copy of the checkout.
+"""Every example command in README.md and the docs/ pages it links runs as written, in their order, in one fresh copy of
+the checkout: the README first, then the pages in the order of PAGES (a page's examples may use what an earlier one
+wrote, as the docs' commands use the README's first run).
 
-Examples are the lines of the README's code blocks that start with `gesturelink`, `printf` or `make` (a trailing
-backslash continues a line). The long-running services among them (router, controller, display) are started first,
+Examples are the lines of those files' code blocks that start with `gesturelink`, `printf`, `sed` or `make` (a
+trailing backslash continues a line). The long-running services among them (router, controller, display) are started first,
 router first, and must be up (its port open, its status queryable declared, its URL printed) before the rest run;
 at the end they must stop cleanly on Ctrl-C. Ports 7447 and 8050 are swapped for free ones (the suite may run beside
 another). An example is skipped only for the reason its own comment gives (`# after make train`, `# needs a Leap
-sensor`, `# on the edge box`, a fragment with `...`, `# with your own config`), because it is a make target,
+sensor`, `# on the edge box`, a fragment with `...`, `# with your own config`, `# one-machine cell`), because it is a make target,
 `make train`/`make demo`, a drill or a soak (minutes long; tested elsewhere or by design not in `make test`, said
 below), or because it reads data/training_set and `make data` has not been run.
 """
@@ -29,12 +31,19 @@ SERVICES = ("router", "controller", "display")
 PORTS = {"7447": free_port(), "8050": free_port()}
 
 
-def examples(readme: Path = ROOT / "README.md") -> list[str]:
+# The README, then the docs pages in the order their examples build on each other; every page in docs/ is listed.
+PAGES = ("README.md", "docs/commands.md", "docs/display.md", "docs/recognizer.md", "docs/leap.md",
+         "docs/benchmark.md", "docs/safety.md", "docs/plant.md")
+
+
+def examples(pages: tuple[str, ...] = PAGES) -> list[str]:
     out = []
-    for block in re.findall(r"^```[a-z]*\n(.*?)^```", readme.read_text(), re.S | re.M):
-        for line in block.replace("\\\n", " ").splitlines():
-            if line.startswith(("gesturelink ", "printf ", "make ")):
-                out.append(" ".join(line.split()))
+    for page in pages:
+        text = (ROOT / page).read_text()
+        for block in re.findall(r"^```[a-z]*\n(.*?)^```", text, re.S | re.M):
+            for line in block.replace("\\\n", " ").splitlines():
+                if line.startswith(("gesturelink ", "printf ", "sed ", "make ")):
+                    out.append(" ".join(line.split()))
     return out
 
 
@@ -45,7 +54,9 @@ def skip_reason(example: str) -> str | None:
                         ("needs a Leap sensor", "needs a Leap sensor"),
                         ("on the edge box", "needs the plant: a Leap sensor, certificates in /etc/gesturelink"),
                         ("(a fragment)", "a fragment, not a whole command"),
-                        ("with your own config", "needs a config file of the reader's own")):
+                        ("with your own config", "needs a config file of the reader's own"),
+                        ("one-machine cell", "binds the cell spec's ports (7447, 8050); tests/deploy/test_deploy_cell.py "
+                                             "starts the same commands from deploy cell's output on free ports")):
         if marker in comment:
             return why
     if words[0] == "make":
@@ -124,6 +135,32 @@ def _up(example: str, log: Path) -> bool:
 
 def test_the_readme_has_examples_and_services():
     assert len(ONE_SHOT) > 15 and {e.split()[1] for e in ALL if is_service(e)} == set(SERVICES)
+    assert sorted(PAGES[1:]) == sorted(f"docs/{p.name}" for p in (ROOT / "docs").glob("*.md"))
+
+
+def test_the_readme_is_short_and_starts_where_an_integrator_starts():
+    readme = (ROOT / "README.md").read_text()
+    assert readme.count("\n") < 450
+    headings = [h for h in re.findall(r"^## (.*)$", readme, re.M)]
+    assert headings[:5] == ["What it is", "`make demo`: the whole system on one machine", "A first run, without a router",
+                            "Install an edge box from a built wheel", "A secured cell on one machine, from one spec"]
+    assert "source .venv/bin/activate" in readme.split("## ")[0]
+
+
+def slug(heading: str) -> str:
+    """GitHub's anchor for a heading: lower case, punctuation but '-' and '_' dropped, each space a '-'."""
+    return re.sub(r"[^\w\- ]", "", heading.strip().lower()).replace(" ", "-")
+
+
+@pytest.mark.parametrize("page", PAGES)
+def test_every_link_between_the_pages_lands_on_a_file_and_heading(page):
+    source = ROOT / page
+    for target, anchor in re.findall(r"\]\(([^)#:\s]*)(?:#([^)\s]*))?\)", source.read_text()):
+        path = (source.parent / target).resolve() if target else source
+        assert path.exists(), f"{page}: link to {target}, which does not exist"
+        if anchor:
+            slugs = {slug(h) for h in re.findall(r"^#+ (.*)$", path.read_text(), re.M)}
+            assert anchor in slugs, f"{page}: link to {target}#{anchor}, no such heading"
 
 
 @pytest.mark.parametrize("example", ONE_SHOT, ids=lambda e: e.partition(" # ")[0][:70])
