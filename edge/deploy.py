@@ -138,7 +138,7 @@ inference_cpu = 1           # the loop thread (inference) alone on CPU 1; Zenoh'
 [runtime.source]
 type = "leap"               # leap | replay | synthetic
 hand = "right"              # right | left (mirrored into the training hand) | any
-tracking_mode = "desktop"   # desktop | head_mounted | screentop (README: "The Leap sensor")
+tracking_mode = "desktop"   # desktop | head_mounted | screentop (docs/leap.md)
 rotation_deg = [0.0, 0.0, 0.0]  # yaw, pitch, roll of a rig not square to the operator; `gesturelink sensor check`
 queue_frames = 8            # ~70 ms at 120 fps; older frames are dropped (and counted) when the loop falls behind
 
