@@ -124,22 +124,21 @@ def export_fp32(net: GestureNet, path: str | Path, contract: ModelContract) -> P
 
 
 INT8_RECIPE = "int8-dynamic-matmul-u8u8-per-channel-gcn-fp32"
+# a stream model reports its events to the frame, so its token projection and head stay fp32 too (see quantize_dynamic)
+INT8_RECIPE_STREAM = "int8-dynamic-matmul-u8u8-per-channel-gcn-token-head-fp32"
+
+
+def int8_recipe(kind: str) -> str:
+    return INT8_RECIPE_STREAM if kind == "stream" else INT8_RECIPE
 
 
 def graph_convolution_matmuls(m: onnx.ModelProto) -> list[str]:
     """The weight MatMuls upstream of the frame-token projection (the weight MatMul with the largest K, joints x
     channels): the S-GCN, which reads the raw features. Their nine channels (positions, velocities, palm) differ in
     scale by orders of magnitude, and one activation scale per call cannot hold them all."""
-    weights = {t.name: t.dims for t in m.graph.initializer}
     producer = {o: n for n in m.graph.node for o in n.output}
-    mm = {n.name: n for n in m.graph.node
-          if n.op_type in ("MatMul", "Gemm") and n.input[1] in weights and len(weights[n.input[1]]) == 2}
-
-    def k(n: onnx.NodeProto) -> int:  # a Gemm's weight is (N, K) when transB
-        trans = any(a.name == "transB" and a.i for a in n.attribute)
-        return weights[n.input[1]][1 if trans else 0]
-
-    token = max(mm.values(), key=k)
+    mm, k = _weight_matmuls(m)
+    token = mm[max(k, key=k.get)]
     upstream, todo = set(), [token.input[0]]
     while todo:
         node = producer.get(todo.pop())
@@ -147,6 +146,25 @@ def graph_convolution_matmuls(m: onnx.ModelProto) -> list[str]:
             upstream.add(node.name)
             todo += list(node.input)
     return sorted(name for name in mm if name in upstream)
+
+
+def _weight_matmuls(m: onnx.ModelProto) -> tuple[dict, dict]:
+    """({name: node} of the MatMuls and Gemms with a constant 2-D weight, {name: K}; a Gemm's weight is (N, K)
+    when transB)."""
+    weights = {t.name: t.dims for t in m.graph.initializer}
+    mm = {n.name: n for n in m.graph.node
+          if n.op_type in ("MatMul", "Gemm") and n.input[1] in weights and len(weights[n.input[1]]) == 2}
+    trans = {name: any(a.name == "transB" and a.i for a in n.attribute) for name, n in mm.items()}
+    return mm, {name: weights[n.input[1]][1 if trans[name] else 0] for name, n in mm.items()}
+
+
+def token_and_head_matmuls(m: onnx.ModelProto) -> list[str]:
+    """The frame-token projection (the largest K) and the classifier head (the last weight MatMul before the
+    output), named as ONNX Runtime's quantizer names them (a Gemm becomes `<name>_MatMul` before it quantizes)."""
+    mm, k = _weight_matmuls(m)
+    order = [n.name for n in m.graph.node if n.name in mm]
+    picked = {max(k, key=k.get), order[-1]}
+    return sorted(f"{name}_MatMul" if mm[name].op_type == "Gemm" else name for name in picked)
 
 
 def quantize_dynamic(fp32: Path, out: Path, contract: ModelContract) -> Path:
@@ -157,13 +175,16 @@ def quantize_dynamic(fp32: Path, out: Path, contract: ModelContract) -> Path:
     the s8 files shipped before overflowed; u8 x u8 goes through MLAS's U8U8 kernel, which sums in int32 on every
     CPU (export.kernels emulates both). 7-bit s8 weights (`reduce_range`) fit int16 too but moved more events
     than u8 did (the card has the measurements). Per column, not per tensor: one scale per matrix cost the stream
-    models fold-1 Jaccard (0.903 against fp32's 0.927)."""
+    models fold-1 Jaccard (0.903 against fp32's 0.927). A stream model also keeps its frame-token projection and
+    head in fp32: its decoder reports to the frame, and with them in int8 two of 20 sequences' events moved by one
+    frame on an AVX2 CPU (0.942 against fp32; the card has the measurements)."""
     from onnxruntime.quantization import QuantType, quantize_dynamic as qd
 
-    keep = graph_convolution_matmuls(onnx.load(str(fp32)))
+    m = onnx.load(str(fp32))
+    keep = graph_convolution_matmuls(m) + (token_and_head_matmuls(m) if contract.kind == "stream" else [])
     qd(str(fp32), str(out), op_types_to_quantize=["MatMul"], weight_type=QuantType.QUInt8, per_channel=True,
        nodes_to_exclude=keep)
-    write_metadata(out, contract.model_copy(update={"quantization": INT8_RECIPE, "probe": None}))
+    write_metadata(out, contract.model_copy(update={"quantization": int8_recipe(contract.kind), "probe": None}))
     return out
 
 

@@ -122,9 +122,10 @@ def add_probes(fp32: Path, int8: Path, seqs: list[dataset.Sequence], folder: Pat
     return probe
 
 
-def reship(fp32: Path, seqs: list[dataset.Sequence], folder: Path) -> Path:
+def reship(fp32: Path, seqs: list[dataset.Sequence], folder: Path, keep_probe: bool = False) -> Path:
     """Re-quantize the int8 sibling of a shipped fp32 file from it (keeping the old int8 contract, but for its
-    quantization) and probe both, the file it replaces among the probe's candidates."""
+    quantization) and probe both, the file it replaces among the probe's candidates; with `keep_probe`, the int8
+    file takes the fp32 file's probe as it is (the fp32 file unchanged)."""
     int8 = int8_path(fp32)
     old = OnnxModel(int8 if int8.is_file() else fp32, check=False).contract
     replaced = None
@@ -132,9 +133,13 @@ def reship(fp32: Path, seqs: list[dataset.Sequence], folder: Path) -> Path:
         replaced = folder / f"replaced-{int8.name}"
         replaced.write_bytes(int8.read_bytes())
     onnx_export.quantize_dynamic(fp32, int8, old)
-    probe = add_probes(fp32, int8, seqs, folder, replaced)
-    log.info("%s: re-quantized (%s) from %s, probe of %d windows on both", int8, onnx_export.INT8_RECIPE, fp32,
-             len(probe.ends))
+    probe = OnnxModel(fp32, check=False).contract.probe if keep_probe else None
+    if probe is None:
+        probe = add_probes(fp32, int8, seqs, folder, replaced)
+    else:
+        onnx_export.write_metadata(int8, OnnxModel(int8, check=False).contract.model_copy(update={"probe": probe}))
+    log.info("%s: re-quantized (%s) from %s, probe of %d windows on both", int8, onnx_export.int8_recipe(old.kind),
+             fp32, len(probe.ends))
     return int8
 
 
@@ -151,13 +156,26 @@ def probabilities(model: OnnxModel, seqs: list[dataset.Sequence]) -> np.ndarray:
     return np.concatenate(out)
 
 
-def compare(fp32: OnnxModel, other: OnnxModel, seqs: list[dataset.Sequence], ref: dict) -> dict:
+def figures(ref_probs: np.ndarray, probs: np.ndarray, ref_events: dict, events: dict) -> dict:
     """Largest probability difference, top-class agreement and event agreement (the shipped pipeline) to fp32."""
-    p = probabilities(other, seqs)
+    return {"max_abs_probability": round(float(np.abs(probs - ref_probs).max()), 4),
+            "top_class_agreement": round(float(np.mean(probs.argmax(1) == ref_probs.argmax(1))), 4),
+            "event_agreement": round(event_agreement(ref_events, events), 4), "windows": len(probs)}
+
+
+def compare(fp32: OnnxModel, other: OnnxModel, seqs: list[dataset.Sequence], ref: dict) -> dict:
+    """`figures` of `other` against fp32's `ref` ({"probs", "events"}) on `seqs`."""
     decoded = {s.id: detect_sequence(other, s.frames) for s in seqs}
-    return {"max_abs_probability": round(float(np.abs(p - ref["probs"]).max()), 4),
-            "top_class_agreement": round(float(np.mean(p.argmax(1) == ref["probs"].argmax(1))), 4),
-            "event_agreement": round(event_agreement(ref["events"], decoded), 4), "windows": len(p)}
+    return figures(ref["probs"], probabilities(other, seqs), ref["events"], decoded)
+
+
+def _one_sequence(paths: dict[str, Path], seq: dataset.Sequence) -> dict[str, tuple[np.ndarray, list]]:
+    """{name: (probabilities, events)} of each model on one sequence (a worker's share of `measure`)."""
+    out = {}
+    for name, path in paths.items():
+        m = OnnxModel(path, check=False)
+        out[name] = (probabilities(m, [seq]), detect_sequence(m, seq.frames))
+    return out
 
 
 def per_call_ms(models: dict[str, OnnxModel], calls: int = 300) -> dict[str, float]:
@@ -181,17 +199,29 @@ def per_call_ms(models: dict[str, OnnxModel], calls: int = 300) -> dict[str, flo
     return {n: round(float(np.median(t)) * 1e3, 3) for n, t in times.items()}
 
 
-def measure(fp32_path: Path, seqs: list[dataset.Sequence], folder: Path, emulate_seqs: int | None = None) -> dict:
+def measure(fp32_path: Path, seqs: list[dataset.Sequence], folder: Path, emulate_seqs: int | None = None,
+            jobs: int = 1) -> dict:
     """The int8 sibling of `fp32_path` against it: this CPU's ORT, the emulated VNNI-less kernel (on the first
-    `emulate_seqs` sequences: it is slow), the pair bound, and the price per call."""
+    `emulate_seqs` sequences: it is slow), the pair bound, and the price per call; the sequences shared among
+    `jobs` processes (each sequence is independent of the others)."""
+    from concurrent.futures import ProcessPoolExecutor
+
     int8 = int8_path(fp32_path)
-    fp32, real = OnnxModel(fp32_path, check=False), OnnxModel(int8, check=False)
-    ref = {"probs": probabilities(fp32, seqs), "events": {s.id: detect_sequence(fp32, s.frames) for s in seqs}}
-    out = {"file": int8.name, "quantization": real.contract.quantization, "this_cpu": compare(fp32, real, seqs, ref)}
-    sub = seqs[:emulate_seqs] if emulate_seqs else seqs
-    sub_ref = ref if sub is seqs else {"probs": probabilities(fp32, sub),
-                                       "events": {s.id: ref["events"][s.id] for s in sub}}
-    out["emulated_vpmaddubsw"] = compare(fp32, emulated_copy(int8, "vpmaddubsw", folder), sub, sub_ref)
+    emulated = emulated_copy(int8, "vpmaddubsw", folder).path
+    sub = {s.id for s in (seqs[:emulate_seqs] if emulate_seqs else seqs)}
+    work = [({"fp32": fp32_path, "int8": int8} | ({"emulated": emulated} if s.id in sub else {}), s) for s in seqs]
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        done = dict(zip([s.id for s in seqs], pool.map(_one_sequence, *zip(*work))))
+
+    def figures_of(name: str) -> dict:
+        ids = [s.id for s in seqs if name in done[s.id]]
+        probs = {n: np.concatenate([done[i][n][0] for i in ids]) for n in ("fp32", name)}
+        return figures(probs["fp32"], probs[name], {i: done[i]["fp32"][1] for i in ids},
+                       {i: done[i][name][1] for i in ids})
+
+    real = OnnxModel(int8, check=False)
+    out = {"file": int8.name, "quantization": real.contract.quantization, "this_cpu": figures_of("int8"),
+           "emulated_vpmaddubsw": figures_of("emulated")}
     bounds = kernels.pair_bounds(onnx.load(str(int8)))
     out["pair_bounds"] = {"matmuls": len(bounds), "can_saturate": sum(b.saturates for b in bounds),
                           "largest_pair_sum": max((b.adjacent_high for b in bounds), default=0),
@@ -202,18 +232,25 @@ def measure(fp32_path: Path, seqs: list[dataset.Sequence], folder: Path, emulate
 
 
 def _ids(text: str) -> list[int]:
-    a, _, b = text.partition("-")
-    return list(range(int(a), int(b or a) + 1))
+    """'1-20' or '9,18' (or both: '1-6,9')."""
+    out = []
+    for part in text.split(","):
+        a, _, b = part.partition("-")
+        out += range(int(a), int(b or a) + 1)
+    return out
 
 
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("fp32", type=Path, nargs="+", help="shipped fp32 files")
     ap.add_argument("--data", default="data/training_set")
-    ap.add_argument("--sequences", default="1-20", help="SHREC'21 ids to measure on, a-b")
+    ap.add_argument("--sequences", default="1-20", help="SHREC'21 ids to measure on: a-b, a,b")
     ap.add_argument("--emulate-sequences", type=int, default=None, help="measure the emulation on the first N")
     ap.add_argument("--measure-only", action="store_true", help="measure the int8 files as they are")
+    ap.add_argument("--keep-probe", action="store_true",
+                    help="give the int8 file the fp32 file's probe as it is (no search; the fp32 file unchanged)")
     ap.add_argument("--report", type=Path, default=Path("runs/requantize.json"))
+    ap.add_argument("--jobs", type=int, default=1, help="processes to share the sequences among")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s", datefmt="%H:%M:%S")
     wanted = set(_ids(args.sequences))
@@ -222,9 +259,9 @@ def main(argv: list[str] | None = None) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         if not args.measure_only:
             for f in args.fp32:
-                reship(f, seqs, Path(tmp))
+                reship(f, seqs, Path(tmp), args.keep_probe)
         for f in args.fp32:
-            report["files"].append(measure(f, seqs, Path(tmp), args.emulate_sequences))
+            report["files"].append(measure(f, seqs, Path(tmp), args.emulate_sequences, args.jobs))
             log.info("%s", json.dumps(report["files"][-1]))
     args.report.parent.mkdir(parents=True, exist_ok=True)
     args.report.write_text(json.dumps(report, indent=1))

@@ -120,10 +120,15 @@ def test_int8_scores_as_fp32_on_real_sequences(path, kernel, sequences, tmp_path
     assert event_agreement(*events) >= EVENTS_AGREE
 
 
-def test_the_recipe_keeps_the_graph_convolution_in_fp32():
-    """quantize_dynamic leaves the S-GCN's MatMuls (upstream of the frame-token projection) in fp32."""
-    for path in INT8:
-        kept = onnx_export.graph_convolution_matmuls(onnx.load(str(fp32_sibling(path))))
-        names = {n.name for n in onnx.load(str(path)).graph.node if n.op_type == "MatMul"}
-        assert kept and set(kept) <= names
-        assert OnnxModel(path, check=False).contract.quantization == onnx_export.INT8_RECIPE
+@pytest.mark.parametrize("path", INT8, ids=lambda p: p.name)
+def test_the_recipe_keeps_the_graph_convolution_in_fp32(path):
+    """quantize_dynamic leaves the S-GCN's MatMuls (upstream of the frame-token projection) in fp32, and in a
+    stream model the frame-token projection and the head too (its events are reported to the frame)."""
+    fp32 = onnx.load(str(fp32_sibling(path)))
+    kind = OnnxModel(path, check=False).contract.kind
+    kept = onnx_export.graph_convolution_matmuls(fp32)
+    extra = onnx_export.token_and_head_matmuls(fp32)
+    names = {n.name for n in onnx.load(str(path)).graph.node if n.op_type == "MatMul"}
+    assert kept and set(kept) <= names and len(extra) == 2
+    assert set(extra) <= names if kind == "stream" else not set(extra) & names
+    assert OnnxModel(path, check=False).contract.quantization == onnx_export.int8_recipe(kind)
