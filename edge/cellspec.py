@@ -207,8 +207,14 @@ class FromCellSpec(Config):
     def _from_spec(cls, data: Any) -> Any:
         if not isinstance(data, dict) or data.get("cell_spec") is None:
             return data
+        if not isinstance(data["cell_spec"], (str, Path)) or not str(data["cell_spec"]):
+            raise ValueError(f"cell_spec: expected the path of a cell spec, got {data['cell_spec']!r}")
         path = Path(data["cell_spec"])
-        return fill(data, cls.spec_facts(read(path), data), path)
+        try:
+            spec = read(path)
+        except InputError as e:  # named from the config that points at it (the error itself names the spec)
+            raise ValueError(f"cell_spec: {e}") from None
+        return fill(data, cls.spec_facts(spec, data), path)
 
 
 def _plain(value: Any) -> Any:

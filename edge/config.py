@@ -144,8 +144,9 @@ def config_error(e: ValidationError, path: str | Path | None, section: str | Non
         flag = "--" + names[-1].replace("_", "-") if names else "a flag"
         return InputError(flag, "is required" if err["type"] == "missing" else err["msg"], sep=" " if
                           err["type"] == "missing" else ": ")
-    where = ".".join(_walk(cls, loc)[0]) or "config"
-    return InputError(path, err["msg"], field=f"{section}.{where}" if section else where)
+    where = ".".join(_walk(cls, loc)[0])
+    field = ".".join(p for p in (section, where) if p) or None  # a whole-table check names the table
+    return InputError(path, err["msg"], field=field)
 
 
 def _unknown_key(loc: tuple, path: str | Path | None, section: str | None, cls: type[BaseModel] | None) -> InputError:
