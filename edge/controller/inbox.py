@@ -120,9 +120,10 @@ class Inbox:
                     out.append(got[-1])
         return out
 
-    def take(self) -> tuple[list[Item], list[Item], list[Item]]:
-        """(holds and liveliness changes, the latest heartbeats, up to `budget` other inputs per station lane)."""
+    def take(self) -> tuple[list[Item], list[Item]]:
+        """(holds and liveliness changes, up to `budget` other inputs per station lane). Heartbeats are not among
+        them: they are read by `beats` right before each deadman check, and only there."""
         first = self.take_urgent()
         rest = [item for station in self.stations for topic in LANES[1:]
                 for item in self._read(topic, station, self.budget)]
-        return first, self.beats(), rest
+        return first, rest

@@ -153,16 +153,14 @@ class ControllerService:
                 **self.loop.snapshot().counters, "latency_ms": self.timer.summary_ms()}
 
     def _drain(self) -> int:
-        """Holds and liveliness first, then the latest heartbeats, then each station's inputs in turn; how many."""
-        first, beats, rest = self.inbox.take()
+        """Holds and liveliness first, then each station's inputs in turn; how many. (Heartbeats: `_read_beats`.)"""
+        first, rest = self.inbox.take()
         for item in first:
             self._item(item)
-        for item in beats:
-            self._heartbeat(item)
         for item in rest:
             self._urgent()
             self._item(item)
-        return len(first) + len(beats) + len(rest)
+        return len(first) + len(rest)
 
     def _read_beats(self) -> int:
         """Read the heartbeats waiting now; how long since they were last read, us (a stall of this loop)."""
