@@ -155,8 +155,9 @@ def _unknown_key(loc: tuple, path: str | Path | None, section: str | None, cls: 
     import difflib
 
     *parents, key = [str(p) for p in loc]
-    known = _known_keys(cls, parents) if cls is not None else []
-    table = ".".join(p for p in ([section] if section else []) + _table_path(cls, parents))
+    names, models = _walk(cls, parents)
+    known = list(models[0].model_fields) if len(models) == 1 else []
+    table = ".".join(([section] if section else []) + names)
     hint = difflib.get_close_matches(key, known, n=1, cutoff=0.6)
     message = f"unknown key '{key}' in [{table}]" if table else f"unknown key '{key}'"
     if hint:
@@ -188,11 +189,3 @@ def _tag_of(model: type[BaseModel]) -> str | None:
     args = typing.get_args(field.annotation) if field is not None else ()
     return str(args[0]) if args else None
 
-
-def _table_path(cls: type[BaseModel] | None, parents: list[str]) -> list[str]:
-    return _walk(cls, parents)[0]
-
-
-def _known_keys(cls: type[BaseModel], parents: list[str]) -> list[str]:
-    models = _walk(cls, parents)[1]
-    return list(models[0].model_fields) if len(models) == 1 else []
