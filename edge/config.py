@@ -188,4 +188,3 @@ def _tag_of(model: type[BaseModel]) -> str | None:
     field = model.model_fields.get("type")
     args = typing.get_args(field.annotation) if field is not None else ()
     return str(args[0]) if args else None
-
